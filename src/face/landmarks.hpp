@@ -1,0 +1,30 @@
+// The iBUG-68 landmark scheme and the paper's 49 inner fiducials.
+#pragma once
+
+#include <array>
+
+namespace persona {
+
+inline constexpr int kLandmarks = 68;
+inline constexpr int kFiducials = 49;
+
+/// The 49 fiducials (paper §4; IntraFace's inner set): iBUG-68 minus the 17 jaw points
+/// (view-dependent silhouette) and the inner mouth corners 60 and 64.
+inline constexpr std::array<int, kFiducials> kFiducialIndices = [] {
+  std::array<int, kFiducials> a{};
+  int n = 0;
+  for (int i = 17; i < kLandmarks; ++i)
+    if (i != 60 && i != 64) a[n++] = i;
+  return a;
+}();
+
+/// Named iBUG indices used for geometry.
+namespace ibug {
+inline constexpr int kRightEyeOuter = 36;  // subject's right, image left
+inline constexpr int kLeftEyeOuter = 45;
+inline constexpr int kNoseTip = 30;
+inline constexpr int kMouthRight = 48;
+inline constexpr int kMouthLeft = 54;
+}  // namespace ibug
+
+}  // namespace persona
