@@ -1,0 +1,43 @@
+// An opened media input (file, URL or "-" for stdin): its streams and their packets in
+// file order. The reading half shared by VideoReader and the streaming source.
+#pragma once
+
+#include <atomic>
+#include <string>
+
+#include "io/media/libav.hpp"
+
+namespace persona::io {
+
+class Demuxer {
+ public:
+  /// Opens `url` and probes its streams. Throws std::runtime_error("URL: problem") when
+  /// it cannot be opened, is not media, or has no video stream.
+  explicit Demuxer(const std::string& url);
+  ~Demuxer();
+  Demuxer(const Demuxer&) = delete;
+  Demuxer& operator=(const Demuxer&) = delete;
+
+  const std::string& url() const { return url_; }
+  AVFormatContext& context() const { return *ctx_; }
+  /// The first video stream that is not a cover picture.
+  const AVStream& video_stream() const { return *ctx_->streams[video_index_]; }
+
+  /// The next packet of any stream. False at the end of the input; a truncated file
+  /// just ends there. Throws on a read error, naming the URL.
+  bool read(AVPacket* packet);
+
+  /// Makes a blocked or future read() end the input (safe from any thread): a stopped
+  /// run must not wait for a pipe that never delivers again.
+  void interrupt() { interrupted_ = true; }
+
+ private:
+  static int interrupt_callback(void* self);
+
+  std::string url_;
+  AVFormatContext* ctx_ = nullptr;
+  int video_index_ = -1;
+  std::atomic<bool> interrupted_{false};
+};
+
+}  // namespace persona::io
