@@ -1,6 +1,11 @@
 // Smooth thin-plate spline (paper eq. 1): r : R^2 -> R^2 minimising
-//   sum_k |dst_k - r(src_k)|^2 + lambda * integral(r_xx^2 + 2 r_xy^2 + r_yy^2),
-// with radial basis phi(d) = d^2 log d, solved as one linear system ([23]).
+//   sum_k |dst_k - r(src_k)|^2 + lambda * J(r),
+// with radial basis phi(d) = d^2 log d, solved as one linear system ([23]):
+//   [K + lambda I   P] [w]   [dst]
+//   [P^T            0] [a] = [ 0 ],   K_ij = phi(|src_i - src_j|), P = [1 x y].
+// Lambda convention: J(r) = w^T K w per coordinate (= integral(r_xx^2 + 2 r_xy^2 + r_yy^2)
+// / 8 pi), the usual Bookstein / OpenCV convention; coordinates are in pixels, so lambda
+// is in px^2 and a value such as the paper's 10 is a mild smoothing of fiducial noise.
 #pragma once
 
 #include <vector>
@@ -13,20 +18,27 @@ class ThinPlateSpline {
  public:
   ThinPlateSpline() = default;
   /// Fits r with r(src[k]) ~ dst[k]. lambda = 0 interpolates. Throws std::invalid_argument
-  /// for fewer than 3 points, mismatched sizes or collinear points.
+  /// for fewer than 3 points, mismatched sizes, non-finite values, negative lambda,
+  /// collinear points, or (with lambda = 0) duplicate source points.
   ThinPlateSpline(const std::vector<cv::Point2f>& src, const std::vector<cv::Point2f>& dst,
                   double lambda);
 
+  /// r(p), in double internally.
   cv::Point2f operator()(cv::Point2f p) const;
   /// r at every pixel centre of a grid (x = column, y = row): a map for cv::remap.
+  /// Evaluated exactly at every pixel (no coarse grid), rows in parallel.
   cv::Mat2f map(cv::Size size) const;
-  /// The bending energy term of the fitted spline (without lambda).
+  /// The bending energy w^T K w summed over both coordinates: the term that lambda
+  /// multiplies in the objective (the integral of eq. 1 is 8 pi times it).
   double bending_energy() const;
+  /// Number of control points (0 for a default-constructed spline, which is the identity).
+  int size() const { return static_cast<int>(ctrl_.size()); }
 
  private:
-  std::vector<cv::Point2d> ctrl_;   // src points
-  std::vector<cv::Vec2d> w_;        // radial weights
-  cv::Matx<double, 3, 2> affine_;   // rows: 1, x, y
+  std::vector<cv::Point2d> ctrl_;                       // src points
+  std::vector<cv::Vec2d> w_;                            // radial weights
+  cv::Matx<double, 3, 2> affine_ = {0, 0, 1, 0, 0, 1};  // rows: 1, x, y (identity)
+  double energy_ = 0;
 };
 
 }  // namespace persona

@@ -1,0 +1,199 @@
+#include "math/tps.hpp"
+
+#include <bit>
+#include <cmath>
+#include <cstdint>
+#include <stdexcept>
+#include <string>
+
+#include <Eigen/Dense>
+
+namespace persona {
+
+namespace {
+
+// phi(d) = d^2 log d = r2 log(r2) / 2 with r2 = d^2, so no square root is needed.
+inline double phi_r2(double r2) {
+  return r2 > 0 ? 0.5 * r2 * std::log(r2) : 0.0;
+}
+
+// log(v) for v >= 0 (log(0) comes out finite, about -745, so r2 * log(r2) = 0 there),
+// written with plain arithmetic so that the compiler vectorises the evaluation loop
+// (std::log does not vectorise). Split v = m 2^e with m in [sqrt(1/2), sqrt(2)) and
+// use log m = 2 atanh(f), f = (m - 1) / (m + 1), |f| < 0.1716: the series to f^19 is
+// accurate to ~1e-17 relative, i.e. as exact as std::log for our purposes.
+inline double log_vec(double v) {
+  constexpr std::uint64_t kSqrtHalf = 0x3fe6a09e667f3bcdULL;  // bits of sqrt(0.5)
+  constexpr std::uint64_t kMantissa = 0x000fffffffffffffULL;
+  // Biased by 2^62 so the exponent comes out with a logical shift (no 64-bit arithmetic
+  // shift in SSE2 / AVX2).
+  const std::uint64_t u = std::bit_cast<std::uint64_t>(v) - kSqrtHalf + (1ULL << 62);
+  const double m = std::bit_cast<double>((u & kMantissa) + kSqrtHalf);
+  // Exponent to double without a cvt instruction: (u >> 52) < 2^12 goes into the mantissa of 2^52.
+  const double e =
+      std::bit_cast<double>((u >> 52) | 0x4330000000000000ULL) - (4503599627370496.0 + 1024.0);
+  const double f = (m - 1) / (m + 1);
+  const double s = f * f;
+  double p = 1.0 / 19;
+  p = p * s + 1.0 / 17;
+  p = p * s + 1.0 / 15;
+  p = p * s + 1.0 / 13;
+  p = p * s + 1.0 / 11;
+  p = p * s + 1.0 / 9;
+  p = p * s + 1.0 / 7;
+  p = p * s + 1.0 / 5;
+  p = p * s + 1.0 / 3;
+  p = p * s + 1.0;
+  constexpr double kLn2Hi = 6.93147180369123816490e-01, kLn2Lo = 1.90821492927058770002e-10;
+  return e * kLn2Hi + (e * kLn2Lo + 2 * f * p);
+}
+
+// Adds sum_k w_k phi(|(x, y) - c_k|) for x = 0 .. width-1 of one row to (ax, ay). The
+// hot loop of map(): runtime-dispatched to AVX2 + FMA where the CPU has it (the
+// shipped build targets baseline x86-64, see CMakeLists.txt).
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+__attribute__((target_clones("arch=x86-64-v3", "default")))
+#endif
+void add_radial_row(const double* cx, const double* cy, const double* wx, const double* wy, int n,
+                    double y, const double* __restrict xs, int width, double* __restrict ax,
+                    double* __restrict ay) {
+  for (int k = 0; k < n; ++k) {
+    const double dy = y - cy[k], dy2 = dy * dy, c = cx[k], u = wx[k] * 0.5, v = wy[k] * 0.5;
+    for (int x = 0; x < width; ++x) {
+      const double dx = xs[x] - c;
+      const double r2 = dx * dx + dy2;
+      const double f = r2 * log_vec(r2);
+      ax[x] += u * f;
+      ay[x] += v * f;
+    }
+  }
+}
+
+[[noreturn]] void bad(const std::string& what) {
+  throw std::invalid_argument("thin-plate spline: " + what);
+}
+
+}  // namespace
+
+ThinPlateSpline::ThinPlateSpline(const std::vector<cv::Point2f>& src,
+                                 const std::vector<cv::Point2f>& dst, double lambda) {
+  const int n = static_cast<int>(src.size());
+  if (src.size() != dst.size())
+    bad(std::to_string(src.size()) + " source points but " + std::to_string(dst.size()) +
+        " destination points");
+  if (n < 3) bad("needs at least 3 control points, got " + std::to_string(n));
+  if (!std::isfinite(lambda) || lambda < 0)
+    bad("lambda must be finite and >= 0, got " + std::to_string(lambda));
+  for (int i = 0; i < n; ++i)
+    if (!std::isfinite(src[i].x) || !std::isfinite(src[i].y) || !std::isfinite(dst[i].x) ||
+        !std::isfinite(dst[i].y))
+      bad("control point " + std::to_string(i) + " is not finite");
+
+  // Collinearity: the affine part is undetermined when the centred source points span
+  // less than 2 dimensions (smallest singular value ~ 0 relative to the largest).
+  Eigen::Vector2d mean = Eigen::Vector2d::Zero();
+  for (const auto& p : src) mean += Eigen::Vector2d(p.x, p.y);
+  mean /= n;
+  Eigen::Matrix2d cov = Eigen::Matrix2d::Zero();
+  for (const auto& p : src) {
+    const Eigen::Vector2d d = Eigen::Vector2d(p.x, p.y) - mean;
+    cov += d * d.transpose();
+  }
+  const Eigen::Vector2d ev = Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d>(cov).eigenvalues();
+  if (!(ev(1) > 0) || ev(0) <= 1e-12 * ev(1))
+    bad("the " + std::to_string(n) + " source points are collinear");
+  if (lambda == 0)
+    for (int i = 0; i < n; ++i)
+      for (int j = i + 1; j < n; ++j)
+        if (src[i] == src[j])
+          bad("source points " + std::to_string(i) + " and " + std::to_string(j) +
+              " coincide, which lambda = 0 cannot interpolate");
+
+  ctrl_.resize(n);
+  for (int i = 0; i < n; ++i) ctrl_[i] = {src[i].x, src[i].y};
+
+  Eigen::MatrixXd K(n, n), P(n, 3), d(n, 2);
+  for (int i = 0; i < n; ++i) {
+    for (int j = i + 1; j < n; ++j) {
+      const double dx = ctrl_[i].x - ctrl_[j].x, dy = ctrl_[i].y - ctrl_[j].y;
+      K(i, j) = K(j, i) = phi_r2(dx * dx + dy * dy);
+    }
+    K(i, i) = 0;
+    P.row(i) << 1, ctrl_[i].x, ctrl_[i].y;
+    d.row(i) << dst[i].x, dst[i].y;
+  }
+  // Solve the saddle-point system on the null space of P^T instead of as one indefinite
+  // (n+3)^2 system: with P = [Q1 Q2] R, w = Q2 g and
+  //   Q2^T (K + lambda I) Q2 g = Q2^T d,   R a = Q1^T (d - (K + lambda I) w).
+  // phi is conditionally positive definite of order 2, so the reduced matrix is SPD for
+  // distinct points and any lambda >= 0 (Cholesky; failure = coincident points), and this
+  // stays well conditioned for huge lambda where the full system does not.
+  const Eigen::HouseholderQR<Eigen::MatrixXd> qr(P);
+  const Eigen::MatrixXd Q = qr.householderQ();
+  const Eigen::MatrixXd Q1 = Q.leftCols(3), Q2 = Q.rightCols(n - 3);
+  Eigen::MatrixXd Kl = K;
+  Kl.diagonal().array() += lambda;
+  Eigen::MatrixXd W = Eigen::MatrixXd::Zero(n, 2);
+  if (n > 3) {
+    const Eigen::LLT<Eigen::MatrixXd> llt(Q2.transpose() * Kl * Q2);
+    if (llt.info() != Eigen::Success) bad("the system is singular (coincident control points)");
+    W = Q2 * llt.solve(Q2.transpose() * d);
+  }
+  const Eigen::Matrix3d R = qr.matrixQR().topRows(3).triangularView<Eigen::Upper>();
+  const Eigen::MatrixXd a = R.triangularView<Eigen::Upper>().solve(Q1.transpose() * (d - Kl * W));
+  if (!W.allFinite() || !a.allFinite())
+    bad("the solution is not finite (degenerate control points)");
+
+  w_.resize(n);
+  for (int i = 0; i < n; ++i) w_[i] = {W(i, 0), W(i, 1)};
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 2; ++c) affine_(r, c) = a(r, c);
+  energy_ = (W.transpose() * K * W).trace();
+}
+
+cv::Point2f ThinPlateSpline::operator()(cv::Point2f p) const {
+  const double x = p.x, y = p.y;
+  double rx = affine_(0, 0) + affine_(1, 0) * x + affine_(2, 0) * y;
+  double ry = affine_(0, 1) + affine_(1, 1) * x + affine_(2, 1) * y;
+  for (size_t k = 0; k < ctrl_.size(); ++k) {
+    const double dx = x - ctrl_[k].x, dy = y - ctrl_[k].y;
+    const double f = phi_r2(dx * dx + dy * dy);
+    rx += w_[k][0] * f;
+    ry += w_[k][1] * f;
+  }
+  return {static_cast<float>(rx), static_cast<float>(ry)};
+}
+
+cv::Mat2f ThinPlateSpline::map(cv::Size size) const {
+  if (size.width <= 0 || size.height <= 0)
+    throw std::invalid_argument("thin-plate spline: map size " + std::to_string(size.width) + "x" +
+                                std::to_string(size.height) + " is empty");
+  const int n = static_cast<int>(ctrl_.size());
+  // Structure of arrays for the vectorised row kernel.
+  std::vector<double> cx(n), cy(n), wx(n), wy(n), xs(size.width);
+  for (int k = 0; k < n; ++k)
+    cx[k] = ctrl_[k].x, cy[k] = ctrl_[k].y, wx[k] = w_[k][0], wy[k] = w_[k][1];
+  for (int x = 0; x < size.width; ++x) xs[x] = x;
+  cv::Mat2f out(size);
+  cv::parallel_for_(cv::Range(0, size.height), [&](const cv::Range& rows) {
+    std::vector<double> ax(size.width), ay(size.width);
+    for (int y = rows.start; y < rows.end; ++y) {
+      for (int x = 0; x < size.width; ++x) {
+        ax[x] = affine_(0, 0) + affine_(1, 0) * x + affine_(2, 0) * y;
+        ay[x] = affine_(0, 1) + affine_(1, 1) * x + affine_(2, 1) * y;
+      }
+      add_radial_row(cx.data(), cy.data(), wx.data(), wy.data(), n, y, xs.data(), size.width,
+                     ax.data(), ay.data());
+      auto* row = out.ptr<cv::Vec2f>(y);
+      for (int x = 0; x < size.width; ++x)
+        row[x] = {static_cast<float>(ax[x]), static_cast<float>(ay[x])};
+    }
+  });
+  return out;
+}
+
+double ThinPlateSpline::bending_energy() const {
+  return energy_;
+}
+
+}  // namespace persona
