@@ -4,7 +4,8 @@
 
 namespace persona::io {
 
-Demuxer::Demuxer(const std::string& url) : url_(url) {
+Demuxer::Demuxer(const std::string& url, std::function<bool()> stop)
+    : url_(url), stop_(std::move(stop)) {
   ctx_ = avformat_alloc_context();
   if (!ctx_) throw std::bad_alloc();
   ctx_->interrupt_callback = {&Demuxer::interrupt_callback, this};
@@ -33,7 +34,8 @@ Demuxer::~Demuxer() {
 }
 
 int Demuxer::interrupt_callback(void* self) {
-  return static_cast<Demuxer*>(self)->interrupted_.load() ? 1 : 0;
+  const auto& stop = static_cast<Demuxer*>(self)->stop_;
+  return stop && stop() ? 1 : 0;
 }
 
 bool Demuxer::read(AVPacket* packet) {

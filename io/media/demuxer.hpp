@@ -2,7 +2,7 @@
 // file order. The reading half shared by VideoReader and the streaming source.
 #pragma once
 
-#include <atomic>
+#include <functional>
 #include <string>
 
 #include "io/media/libav.hpp"
@@ -12,8 +12,10 @@ namespace persona::io {
 class Demuxer {
  public:
   /// Opens `url` and probes its streams. Throws std::runtime_error("URL: problem") when
-  /// it cannot be opened, is not media, or has no video stream.
-  explicit Demuxer(const std::string& url);
+  /// it cannot be opened, is not media, or has no video stream. While `stop` returns
+  /// true, blocking reads give up and the input ends: a stopped run must not wait for a
+  /// pipe that never delivers again.
+  explicit Demuxer(const std::string& url, std::function<bool()> stop = {});
   ~Demuxer();
   Demuxer(const Demuxer&) = delete;
   Demuxer& operator=(const Demuxer&) = delete;
@@ -27,17 +29,13 @@ class Demuxer {
   /// just ends there. Throws on a read error, naming the URL.
   bool read(AVPacket* packet);
 
-  /// Makes a blocked or future read() end the input (safe from any thread): a stopped
-  /// run must not wait for a pipe that never delivers again.
-  void interrupt() { interrupted_ = true; }
-
  private:
   static int interrupt_callback(void* self);
 
   std::string url_;
   AVFormatContext* ctx_ = nullptr;
   int video_index_ = -1;
-  std::atomic<bool> interrupted_{false};
+  std::function<bool()> stop_;
 };
 
 }  // namespace persona::io
