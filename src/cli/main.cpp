@@ -3,6 +3,7 @@
 #include <exception>
 
 #include "cli/command.hpp"
+#include "cli/interrupt.hpp"
 
 namespace persona::cli {
 
@@ -33,6 +34,9 @@ int main(int argc, char** argv) {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     return app.exit(e);
+  } catch (const persona::cli::Interrupted& e) {
+    std::fprintf(stderr, "persona: %s\n", e.what());
+    return 130;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "persona: %s\n", e.what());
     return 1;

@@ -1,0 +1,55 @@
+// Face detection (dlib HOG) and the 68 iBUG landmarks (dlib's shape predictor).
+#pragma once
+
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "config/config.hpp"
+
+namespace persona {
+
+struct DetectorParams {
+  std::string landmark_model;  ///< dlib shape_predictor_68_face_landmarks.dat
+  int detect_max_side = 640;   ///< photos are scaled down to this for detection
+  int upsample = 0;            ///< HOG pyramid upsampling steps
+
+  static DetectorParams from_config(const Config& cfg);
+};
+
+struct FaceDetection {
+  cv::Rect box;                        ///< the largest face, photo pixels
+  std::vector<cv::Point2f> landmarks;  ///< its 68 landmarks, photo pixels
+  int faces = 0;                       ///< how many faces the detector found
+};
+
+/// The landmark model is loaded once and shared; each thread uses its own detector (dlib's
+/// HOG scanner keeps scratch state), made by detector().
+class FaceDetector {
+ public:
+  /// Loads the landmark model; throws std::runtime_error naming the file if it cannot.
+  explicit FaceDetector(const DetectorParams& params);
+  ~FaceDetector();
+  FaceDetector(FaceDetector&&) noexcept;
+
+  /// Detects faces in a gray photo and fits landmarks to the largest; nullopt if none.
+  /// Not thread-safe: use one FaceDetector per thread, copies share the landmark model.
+  std::optional<FaceDetection> detect_largest(const cv::Mat1b& gray);
+  /// Fits the 68 landmarks inside a face box (thread-safe).
+  std::vector<cv::Point2f> fit(const cv::Mat1b& gray, const cv::Rect& box) const;
+  /// Detects all faces (boxes in photo pixels), on a copy scaled to detect_max_side.
+  std::vector<cv::Rect> detect(const cv::Mat1b& gray);
+
+  /// A detector for another thread, sharing this one's landmark model.
+  FaceDetector clone() const;
+
+ private:
+  struct Impl;
+  FaceDetector() = default;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace persona

@@ -1,0 +1,57 @@
+// A persona model (DESIGN §3): a person's mean 3-D shape on the canonical grid and the
+// texture bank of their aligned photos, everything the online stages need.
+#pragma once
+
+#include <cstdint>
+#include <map>
+#include <string>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "face/canonical.hpp"
+
+namespace persona {
+
+/// One photo of the collection, aligned onto the canonical grid (DESIGN §3.6).
+struct AlignedPhoto {
+  std::string source;                  ///< file name, "#frame" appended for video frames
+  cv::Mat3b texture;                   ///< the photo warped onto the grid (BGR)
+  cv::Mat1b visible;                   ///< 255 where the photo saw the face
+  std::vector<cv::Point2f> fiducials;  ///< its 68 landmarks on the grid, F^i (before TPS)
+  /// Collection-Flow displacement D^i, texture(x) = tps_aligned(x + D^i(x)), in grid
+  /// pixels as half floats (CV_16FC2): sub-pixel flows lose nothing that matters.
+  cv::Mat flow;
+  cv::Vec3f angles;   ///< head yaw, pitch, roll in the photo, degrees
+};
+
+/// Photos seen by `persona build` that did not make it into the model, by reason.
+using RejectionCounts = std::map<std::string, int>;
+
+struct PersonaModel {
+  /// Bumped on every incompatible change of the file layout (io/model_file).
+  static constexpr std::uint32_t kFormatVersion = 1;
+
+  CanonicalGrid grid;
+  cv::Mat1b mask;                           ///< face region on the grid (the template's)
+  cv::Mat1f mean_depth;                     ///< M, cm
+  cv::Mat1f albedo;                         ///< relative albedo from photometric stereo
+  std::vector<cv::Point2f> mean_fiducials;  ///< mean F^i over the photos, 68, on the grid
+
+  /// Rank-k appearance subspace of the aligned gray photos ([14], [15]): basis rows are
+  /// images over the full grid (k x width*height), with the stack's singular values.
+  cv::Mat1f appearance_basis;
+  std::vector<float> singular_values;
+  double conditioning = 0;  ///< sigma_4 / sigma_2 of the stack: lighting variation
+  bool ill_posed = false;   ///< photometric stereo leaned on the template prior
+
+  /// Average texture after each stage of the alignment (paper fig. 6): frontalized only,
+  /// + TPS, + dense Collection Flow, and the eq. 3 multi-scale blend at the mean expression.
+  cv::Mat3b average_frontal, average_tps, average_dense, average_multiscale;
+
+  std::vector<AlignedPhoto> photos;
+  RejectionCounts rejected;
+  std::string params;  ///< the effective configuration it was built with (TOML)
+};
+
+}  // namespace persona
