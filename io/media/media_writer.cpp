@@ -1,21 +1,20 @@
 #include "io/media/media_writer.hpp"
 
 #include <cstdio>
-#include <filesystem>
 #include <map>
 #include <mutex>
+#include <optional>
 #include <stdexcept>
 
 extern "C" {
 #include <libavutil/opt.h>
 }
 
+#include "io/atomic_file.hpp"
 #include "io/media/picture_convert.hpp"
 
 namespace persona::io {
 namespace {
-
-namespace fs = std::filesystem;
 
 // A plain path gets a temporary name and a rename; pipes and URLs are written directly.
 bool is_plain_file(const std::string& url) {
@@ -74,7 +73,8 @@ AVPixelFormat choose_pixel_format(const AVCodec& c, const OutputVideo& v, const 
 }  // namespace
 
 struct MediaWriter::Impl {
-  std::string url, write_path;
+  std::string url;
+  std::optional<AtomicFile> file;  // plain files only: pipes and URLs are written directly
   AVFormatContext* oc = nullptr;
   CodecContextPtr enc;
   AVStream* video_out = nullptr;
@@ -83,17 +83,11 @@ struct MediaWriter::Impl {
   FramePtr frame = make_frame();
   PacketPtr packet = make_packet();
   std::mutex mux_mutex;
-  bool finished = false;
 
   ~Impl() {
-    if (oc) {
-      if (!(oc->oformat->flags & AVFMT_NOFILE)) avio_closep(&oc->pb);
-      avformat_free_context(oc);
-    }
-    if (!finished && write_path != url) {
-      std::error_code ec;
-      fs::remove(write_path, ec);
-    }
+    if (!oc) return;
+    if (!(oc->oformat->flags & AVFMT_NOFILE)) avio_closep(&oc->pb);
+    avformat_free_context(oc);
   }
 
   // Sends `f` (nullptr: end) and muxes every packet the encoder hands back.
@@ -117,11 +111,8 @@ MediaWriter::MediaWriter(const std::string& url, const std::string& format,
     : impl_(std::make_unique<Impl>()) {
   Impl& m = *impl_;
   m.url = url;
-  m.write_path = url;
-  if (is_plain_file(url)) {
-    const fs::path p(url);
-    m.write_path = (p.parent_path() / ("." + p.filename().string() + ".partial")).string();
-  }
+  if (is_plain_file(url)) m.file.emplace(url);
+  const std::string write_path = m.file ? m.file->temp_path().string() : url;
   const AVOutputFormat* ofmt = choose_format(url, format);
   av_check(avformat_alloc_output_context2(&m.oc, ofmt, nullptr, nullptr), url,
            "cannot create the output");
@@ -177,7 +168,7 @@ MediaWriter::MediaWriter(const std::string& url, const std::string& format,
   av_dict_set(&m.oc->metadata, "comment", "Synthetic media made by persona", 0);
   av_dict_set(&m.oc->metadata, "synthetic", "persona", 0);
   if (!(ofmt->flags & AVFMT_NOFILE))
-    av_check(avio_open(&m.oc->pb, av_url(m.write_path, true).c_str(), AVIO_FLAG_WRITE), url,
+    av_check(avio_open(&m.oc->pb, av_url(write_path, true).c_str(), AVIO_FLAG_WRITE), url,
              "cannot open for writing");
   AVDictionary* mux_opts = nullptr;
   // mp4/mov keep tags outside their fixed set only with use_metadata_tags.
@@ -220,8 +211,7 @@ void MediaWriter::finish() {
     av_check(av_write_trailer(m.oc), m.url, "cannot finish the file");
   }
   if (!(m.oc->oformat->flags & AVFMT_NOFILE)) avio_closep(&m.oc->pb);
-  if (m.write_path != m.url) fs::rename(m.write_path, m.url);
-  m.finished = true;
+  if (m.file) m.file->commit();
 }
 
 std::string MediaWriter::description() const {

@@ -42,7 +42,7 @@ class MediaWriter {
   /// cannot hold one's codec drops it with a warning on stderr.
   MediaWriter(const std::string& url, const std::string& format, const EncodeSettings& settings,
               const OutputVideo& video, const std::vector<const AVStream*>& audio);
-  ~MediaWriter();  // without finish(): the partial file is removed
+  ~MediaWriter();  // without finish(): the temporary file is removed
   MediaWriter(const MediaWriter&) = delete;
   MediaWriter& operator=(const MediaWriter&) = delete;
 

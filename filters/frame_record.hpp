@@ -1,0 +1,28 @@
+// The per-frame record: one frame's journey through the flow graph. The source creates
+// it, every stage reads and adds to it in turn, the sink writes it out. Exactly one node
+// works on a record at a time, so it needs no locking.
+#pragma once
+
+#include <chrono>
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+namespace persona {
+
+using FrameClock = std::chrono::steady_clock;
+
+struct FrameRecord {
+  std::int64_t index = 0;          // 0, 1, 2, ... in graph entry order (the sequencer's key)
+  std::int64_t pts = 0;            // in the source's time base, carried to the output untouched
+  FrameClock::time_point arrival;  // V4L2 buffer time, or decode completion
+  cv::Mat image;                   // BGR8, upright; a stage may replace it with its output
+  std::vector<double> stage_ms;    // milliseconds spent in each stage, by stage position
+  // The puppetry stages add their results here (landmarks, pose, flow, mesh, texture).
+};
+
+using RecordPtr = std::shared_ptr<FrameRecord>;
+
+}  // namespace persona

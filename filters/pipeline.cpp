@@ -1,0 +1,250 @@
+#include "filters/pipeline.hpp"
+
+#include <atomic>
+#include <cassert>
+#include <condition_variable>
+#include <exception>
+#include <mutex>
+#include <semaphore>
+#include <thread>
+
+#include <oneapi/tbb/flow_graph.h>
+#include <oneapi/tbb/global_control.h>
+
+namespace persona {
+namespace {
+
+namespace flow = oneapi::tbb::flow;
+
+double ms_since(FrameClock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(FrameClock::now() - t0).count();
+}
+
+// Live sources: the capture thread leaves its newest frame here; taking it empties the
+// slot, and a frame replaced before it was taken is dropped.
+class NewestFrame {
+ public:
+  /// Returns true when it replaced (dropped) a frame nobody took.
+  bool put(RecordPtr r) {
+    std::lock_guard lock(mutex_);
+    const bool dropped = slot_ != nullptr;
+    slot_ = std::move(r);
+    ready_.notify_one();
+    return dropped;
+  }
+  /// The newest frame; nullptr once closed (a frame left in the slot is then returned
+  /// by `leftover`).
+  RecordPtr take() {
+    std::unique_lock lock(mutex_);
+    ready_.wait(lock, [&] { return slot_ || closed_; });
+    if (closed_) return nullptr;
+    return std::move(slot_);
+  }
+  void close() {
+    std::lock_guard lock(mutex_);
+    closed_ = true;
+    ready_.notify_all();
+  }
+  bool leftover() {
+    std::lock_guard lock(mutex_);
+    return slot_ != nullptr;
+  }
+
+ private:
+  std::mutex mutex_;
+  std::condition_variable ready_;
+  RecordPtr slot_;
+  bool closed_ = false;
+};
+
+// The first error of a run: later ones are consequences of it.
+class FirstError {
+ public:
+  void set(std::exception_ptr e) {
+    std::lock_guard lock(mutex_);
+    if (!error_) error_ = e;
+    failed_ = true;
+  }
+  bool failed() const { return failed_; }
+  void rethrow() {
+    std::lock_guard lock(mutex_);
+    if (error_) std::rethrow_exception(error_);
+  }
+
+ private:
+  std::mutex mutex_;
+  std::exception_ptr error_;
+  std::atomic<bool> failed_{false};
+};
+
+}  // namespace
+
+Pipeline::Pipeline(std::vector<std::unique_ptr<Stage>> stages, PipelineSettings settings)
+    : stages_(std::move(stages)), settings_(std::move(settings)) {
+  assert(settings_.max_in_flight >= 1);
+}
+
+FrameFormat Pipeline::configure(const FrameFormat& input) {
+  FrameFormat f = input;
+  for (auto& s : stages_) f = s->configure(f);
+  configured_ = true;
+  return f;
+}
+
+const RunStats& Pipeline::run(const FrameSource& source, const FrameSink& sink,
+                              const std::function<bool()>& stop, const ProgressFn& progress) {
+  assert(configured_);
+  const std::size_t n_stages = stages_.size();
+  // Timing slots: source, each stage, sink.
+  std::vector<std::vector<double>> stage_ms(n_stages + 2);
+  std::vector<double> latency_ms;
+  stats_ = RunStats{};
+  FirstError error;
+  std::atomic<std::int64_t> frames_in{0}, dropped{0};
+  std::counting_semaphore<> tokens(settings_.max_in_flight);
+  const auto t_start = FrameClock::now();
+
+  // The feeder blocks on tokens outside the arena: give the graph as many worker
+  // threads as there are cores, not one fewer.
+  oneapi::tbb::global_control workers(oneapi::tbb::global_control::max_allowed_parallelism,
+                                      std::thread::hardware_concurrency() + 1);
+  flow::graph g;
+  using Node = flow::function_node<RecordPtr, RecordPtr>;
+  using Sequencer = flow::sequencer_node<RecordPtr>;
+  std::vector<std::unique_ptr<flow::graph_node>> nodes;
+  flow::receiver<RecordPtr>* entry = nullptr;
+  flow::sender<RecordPtr>* tail = nullptr;
+  const auto link = [&](flow::receiver<RecordPtr>& r, flow::sender<RecordPtr>* s) {
+    if (s)
+      flow::make_edge(*s, r);
+    else
+      entry = &r;
+  };
+  const auto add_sequencer = [&] {
+    auto seq = std::make_unique<Sequencer>(
+        g, [](const RecordPtr& r) { return static_cast<std::size_t>(r->index); });
+    link(*seq, tail);
+    tail = seq.get();
+    nodes.push_back(std::move(seq));
+  };
+
+  bool out_of_order = false;  // a parallel stage ran since the last sequencer
+  for (std::size_t i = 0; i < n_stages; ++i) {
+    Stage& stage = *stages_[i];
+    if (stage.serial() && out_of_order) {
+      add_sequencer();
+      out_of_order = false;
+    }
+    auto node = std::make_unique<Node>(
+        g, stage.serial() ? flow::serial : flow::unlimited, [&stage, i, &error](RecordPtr r) {
+          if (error.failed()) return r;  // draining after an error: pass frames on untouched
+          const auto t0 = FrameClock::now();
+          try {
+            stage.process(*r);
+          } catch (...) {
+            error.set(std::current_exception());
+          }
+          r->stage_ms[i + 1] = ms_since(t0);
+          return r;
+        });
+    link(*node, tail);
+    tail = node.get();
+    nodes.push_back(std::move(node));
+    out_of_order = out_of_order || !stage.serial();
+  }
+  if (out_of_order) add_sequencer();
+
+  flow::function_node<RecordPtr, flow::continue_msg> sink_node(
+      g, flow::serial, [&](const RecordPtr& r) {
+        if (!error.failed()) {
+          const auto t0 = FrameClock::now();
+          try {
+            sink(*r);
+            r->stage_ms[n_stages + 1] = ms_since(t0);
+            latency_ms.push_back(ms_since(r->arrival));
+            for (std::size_t s = 0; s < stage_ms.size(); ++s) stage_ms[s].push_back(r->stage_ms[s]);
+            ++stats_.frames_out;
+          } catch (...) {
+            error.set(std::current_exception());
+          }
+        }
+        if (progress) {
+          stats_.frames_in = frames_in;
+          stats_.frames_dropped = dropped;
+          stats_.seconds = ms_since(t_start) / 1000.0;
+          stats_.fps = stats_.seconds > 0 ? stats_.frames_out / stats_.seconds : 0;
+          progress(stats_);
+        }
+        tokens.release();
+        return flow::continue_msg();
+      });
+  link(sink_node, tail);
+
+  const auto make_record = [&] {
+    auto r = std::make_shared<FrameRecord>();
+    r->stage_ms.assign(n_stages + 2, 0.0);
+    return r;
+  };
+  // Pulls one frame into `r`, timing it as the source stage; false at the end or on error.
+  // A live source's time is mostly waiting for the device: not a cost, not recorded.
+  const bool timed_source = settings_.policy == SourcePolicy::file;
+  const auto pull = [&](FrameRecord& r) {
+    const auto t0 = FrameClock::now();
+    try {
+      if (!source(r)) return false;
+    } catch (...) {
+      error.set(std::current_exception());
+      return false;
+    }
+    if (timed_source) r.stage_ms[0] = ms_since(t0);
+    ++frames_in;
+    return true;
+  };
+
+  std::int64_t index = 0;
+  if (settings_.policy == SourcePolicy::file) {
+    for (;;) {
+      tokens.acquire();
+      if (stop() || error.failed()) break;
+      RecordPtr r = make_record();
+      if (!pull(*r)) break;
+      r->index = index++;
+      entry->try_put(r);
+    }
+  } else {
+    NewestFrame newest;
+    std::thread capture([&] {
+      while (!stop() && !error.failed()) {
+        RecordPtr r = make_record();
+        if (!pull(*r)) break;
+        if (newest.put(std::move(r))) ++dropped;
+      }
+      newest.close();
+    });
+    for (;;) {
+      tokens.acquire();
+      RecordPtr r = newest.take();
+      if (!r) break;
+      r->index = index++;
+      entry->try_put(r);
+    }
+    capture.join();
+    // A frame captured after the graph stopped taking them never entered it.
+    if (newest.leftover()) ++dropped;
+  }
+  g.wait_for_all();
+
+  stats_.frames_in = frames_in;
+  stats_.frames_dropped = dropped;
+  stats_.seconds = ms_since(t_start) / 1000.0;
+  stats_.fps = stats_.seconds > 0 ? stats_.frames_out / stats_.seconds : 0;
+  stats_.latency_ms = percentiles(latency_ms);
+  if (timed_source) stats_.stages.push_back({settings_.source_name, percentiles(stage_ms[0])});
+  for (std::size_t i = 0; i < n_stages; ++i)
+    stats_.stages.push_back({stages_[i]->name(), percentiles(stage_ms[i + 1])});
+  stats_.stages.push_back({settings_.sink_name, percentiles(stage_ms[n_stages + 1])});
+  error.rethrow();
+  return stats_;
+}
+
+}  // namespace persona
