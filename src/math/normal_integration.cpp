@@ -37,7 +37,7 @@ cv::Mat1f integrate_normals(const cv::Mat3f& normals, const cv::Mat1b& mask, con
 
   // Target depth gradients in cm per grid pixel, matching shape_normals(): with X = u / s,
   // Y = -v / s, n ~ (-dz/dX, -dz/dY, 1), so dz/du = -nx / (nz s) and dz/dv = +ny / (nz s).
-  cv::Mat1f gu(H, W, 0.f), gv(H, W, 0.f);
+  cv::Mat1f gu(H, W, 0.f), gv(H, W, 0.f), conf(H, W, 0.f);
   cv::Mat1b ok(H, W, uchar(0));
   const float inv_s = static_cast<float>(1.0 / grid.px_per_cm);
   for (int y = 0; y < H; ++y)
@@ -47,6 +47,7 @@ cv::Mat1f integrate_normals(const cv::Mat3f& normals, const cv::Mat1b& mask, con
       const float nz = std::max(n[2], kMinNz);
       gu(y, x) = -n[0] / nz * inv_s;
       gv(y, x) = n[1] / nz * inv_s;
+      conf(y, x) = nz * nz;
       ok(y, x) = 1;
     }
 
@@ -60,10 +61,13 @@ cv::Mat1f integrate_normals(const cv::Mat3f& normals, const cv::Mat1b& mask, con
   const int N = static_cast<int>(px.size());
   if (N == 0) return out;
 
-  // E = sum over grid edges (p, q) touching the mask of (z_q - z_p - t_pq)^2
+  // E = sum over grid edges (p, q) touching the mask of c_pq (z_q - z_p - t_pq)^2
   //   + w sum_mask (z - prior)^2, with t_pq the mean of the two pixels' gradients along the
-  // edge (only the valid ones). Its normal equations: a 5-point SPD system. A tiny weight
-  // keeps it definite for a mask component that touches no boundary (pure Neumann).
+  // edge (only the valid ones) and c_pq = nz^2 their confidence: a gradient -n_xy / nz
+  // has an error ~ 1 / nz^2 times the normal's, so steep (rim) normals, the least reliable
+  // and the ones whose errors would dominate the depth, count less. Exact gradients
+  // integrate exactly whatever the weights. Its normal equations: a 5-point SPD system. A tiny
+  // weight keeps it definite for a mask component that touches no boundary (pure Neumann).
   const double w = std::max(prior_weight, 1e-9);
   std::vector<Eigen::Triplet<double>> trip;
   trip.reserve(static_cast<size_t>(N) * 5);
@@ -76,21 +80,24 @@ cv::Mat1f integrate_normals(const cv::Mat3f& normals, const cv::Mat1b& mask, con
     const bool vp = ip >= 0 && ok(yp, xp), vq = iq >= 0 && ok(yq, xq);
     if (!vp && !vq) return;  // no normal on either side: no data term
     const double t = vp && vq ? 0.5 * (double(g(yp, xp)) + g(yq, xq)) : vp ? g(yp, xp) : g(yq, xq);
+    const double c = vp && vq ? 0.5 * (double(conf(yp, xp)) + conf(yq, xq))
+                     : vp     ? conf(yp, xp)
+                              : conf(yq, xq);
     if (ip >= 0) {
-      diag[ip] += 1;
-      b(ip) -= t;
+      diag[ip] += c;
+      b(ip) -= c * t;
     }
     if (iq >= 0) {
-      diag[iq] += 1;
-      b(iq) += t;
+      diag[iq] += c;
+      b(iq) += c * t;
     }
     if (ip >= 0 && iq >= 0) {
-      trip.emplace_back(ip, iq, -1.0);
-      trip.emplace_back(iq, ip, -1.0);
+      trip.emplace_back(ip, iq, -c);
+      trip.emplace_back(iq, ip, -c);
     } else if (ip >= 0) {
-      b(ip) += prior(yq, xq);
+      b(ip) += c * prior(yq, xq);
     } else {
-      b(iq) += prior(yp, xp);
+      b(iq) += c * prior(yp, xp);
     }
   };
   for (int y = 0; y < H; ++y)

@@ -1,6 +1,7 @@
 // Uncalibrated photometric stereo on the rank-4 subspace of an aligned photo collection
 // ([14]; DESIGN §3.5): M ~ L S with S = albedo * [1, nx, ny, nz], the 4 x 4 ambiguity
-// resolved against prior (template) normals by least squares.
+// resolved against prior (template) normals by least squares (the normal rows by the
+// rho-weighted angle to the prior, the ambient row to rho; see the .cpp).
 #pragma once
 
 #include <vector>
@@ -11,8 +12,11 @@
 namespace persona {
 
 struct PhotometricStereoParams {
-  double min_intensity = 12;   ///< gray level below which a pixel is shadow, left out
-  double max_intensity = 245;  ///< above which it is a highlight, left out
+  /// Gray level below which an observation is shadow, and above which a highlight: such
+  /// entries are left out (weight 0) of a weighted rank-4 fit (alternating least squares);
+  /// mask pixels with fewer than 6 usable observations keep the prior normal.
+  double min_intensity = 12;
+  double max_intensity = 245;
 };
 
 struct PhotometricStereoResult {
@@ -20,7 +24,9 @@ struct PhotometricStereoResult {
   cv::Mat1f albedo;                 ///< relative albedo
   Eigen::MatrixXf lights;           ///< n x 4: ambient, lx, ly, lz per photo
   Eigen::VectorXf singular_values;  ///< of the photo stack, largest first
-  double conditioning = 0;          ///< sigma_4 / sigma_2: how well the lights span 3-D
+  /// sigma_4 / sigma_1 of the stack: how well the lights span 3-D relative to the mean
+  /// image (~0.1-0.4 for varied lights, < 0.01 for one session).
+  double conditioning = 0;
 };
 
 /// images: n >= 4 gray images (0-255, CV_32F) on the canonical grid, aligned; mask: the
