@@ -99,7 +99,8 @@ const RunStats& Pipeline::run(const FrameSource& source, const FrameSink& sink,
   std::vector<std::vector<double>> stage_ms(n_stages + 2);
   std::vector<double> latency_ms;
   stats_ = RunStats{};
-  FirstError error;
+  FirstError error;         // of a stage or the sink: frames still in flight are not written
+  FirstError source_error;  // of the source: the frames before it still are
   std::atomic<std::int64_t> frames_in{0}, dropped{0};
   std::counting_semaphore<> tokens(settings_.max_in_flight);
   const auto t_start = FrameClock::now();
@@ -193,7 +194,7 @@ const RunStats& Pipeline::run(const FrameSource& source, const FrameSink& sink,
     try {
       if (!source(r)) return false;
     } catch (...) {
-      error.set(std::current_exception());
+      source_error.set(std::current_exception());
       return false;
     }
     if (timed_source) r.stage_ms[0] = ms_since(t0);
@@ -244,6 +245,7 @@ const RunStats& Pipeline::run(const FrameSource& source, const FrameSink& sink,
     stats_.stages.push_back({stages_[i]->name(), percentiles(stage_ms[i + 1])});
   stats_.stages.push_back({settings_.sink_name, percentiles(stage_ms[n_stages + 1])});
   error.rethrow();
+  source_error.rethrow();
   return stats_;
 }
 

@@ -23,6 +23,10 @@ Demuxer::Demuxer(const std::string& url, std::function<bool()> stop)
       }
     }
     if (video_index_ < 0) throw std::runtime_error(url + ": no video stream");
+    if (ctx_->streams[video_index_]->codecpar->width <= 0)
+      throw std::runtime_error(url +
+                               ": the video has no frame size (an MP4 read from a pipe needs "
+                               "its index at the front: ffmpeg -movflags +faststart)");
   } catch (...) {
     avformat_close_input(&ctx_);
     throw;
@@ -40,10 +44,19 @@ int Demuxer::interrupt_callback(void* self) {
 
 bool Demuxer::read(AVPacket* packet) {
   const int ret = av_read_frame(ctx_, packet);
-  if (ret >= 0) return true;
-  // A file cut short ends like a complete one: the frames before the damage count.
-  if (ret == AVERROR_EOF || ret == AVERROR_EXIT || (ctx_->pb && ctx_->pb->eof_reached))
+  if (ret >= 0) {
+    if (packet->stream_index == video_index_) ++video_packets_;
+    return true;
+  }
+  if (ret == AVERROR_EXIT) return false;
+  // A file cut short ends like a complete one: the frames before the damage count. It
+  // shows as a read error at the end of the bytes, or as fewer frames than the index
+  // (mp4) promised.
+  const std::int64_t promised = ctx_->streams[video_index_]->nb_frames;
+  if (ret == AVERROR_EOF || (ctx_->pb && ctx_->pb->eof_reached)) {
+    truncated_ = ret != AVERROR_EOF || (promised > 0 && video_packets_ < promised);
     return false;
+  }
   av_check(ret, url_, "cannot read");
   return false;
 }

@@ -2,6 +2,7 @@
 // file order. The reading half shared by VideoReader and the streaming source.
 #pragma once
 
+#include <cstdint>
 #include <functional>
 #include <string>
 
@@ -28,6 +29,8 @@ class Demuxer {
   /// The next packet of any stream. False at the end of the input; a truncated file
   /// just ends there. Throws on a read error, naming the URL.
   bool read(AVPacket* packet);
+  /// True once read() ended at damage (a file cut short) rather than at a proper end.
+  bool truncated() const { return truncated_; }
 
  private:
   static int interrupt_callback(void* self);
@@ -36,6 +39,8 @@ class Demuxer {
   AVFormatContext* ctx_ = nullptr;
   int video_index_ = -1;
   std::function<bool()> stop_;
+  bool truncated_ = false;
+  std::int64_t video_packets_ = 0;
 };
 
 }  // namespace persona::io

@@ -41,6 +41,8 @@ class MediaInput {
   /// The next video frame; false at the end of the input (a truncated file just ends).
   /// Throws on a read or decode error, naming the URL.
   bool read(DecodedFrame& frame);
+  /// True once read() ended at damage (a file cut short) rather than at a proper end.
+  bool truncated() const { return demuxer_.truncated(); }
 
  private:
   bool next_decoded();

@@ -23,5 +23,8 @@ void add_config_options(CLI::App& cmd, ConfigOptions& opts);
 
 void add_build_command(CLI::App& app);
 void add_inspect_command(CLI::App& app);
+void add_run_command(CLI::App& app);
+void add_devices_command(CLI::App& app);
+void add_bench_command(CLI::App& app);
 
 }  // namespace persona::cli

@@ -30,6 +30,9 @@ int main(int argc, char** argv) {
   app.set_version_flag("--version", "persona " PERSONA_VERSION);
   persona::cli::add_build_command(app);
   persona::cli::add_inspect_command(app);
+  persona::cli::add_run_command(app);
+  persona::cli::add_devices_command(app);
+  persona::cli::add_bench_command(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

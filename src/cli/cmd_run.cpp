@@ -1,0 +1,241 @@
+// persona run -i IN -o OUT: the streaming filter. Ties the io sources and sinks (files,
+// pipes, V4L2 devices) to the flow graph of filters/ (DESIGN §5).
+#include <cstdio>
+#include <fstream>
+#include <memory>
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include <unistd.h>
+
+#include "cli/command.hpp"
+#include "cli/interrupt.hpp"
+#include "filters/passthrough.hpp"
+#include "filters/pipeline.hpp"
+#include "io/media/media_input.hpp"
+#include "io/media/media_writer.hpp"
+#include "io/v4l2/v4l2_capture.hpp"
+#include "io/v4l2/v4l2_output.hpp"
+
+namespace persona::cli {
+namespace {
+
+struct RunOptions {
+  std::string input, output, mode, format, stats, video_size, pixel_format;
+  double framerate = 0;
+  ConfigOptions config;
+};
+
+bool is_v4l2_device(const std::string& url) {
+  return url.rfind("/dev/video", 0) == 0;
+}
+
+std::vector<std::unique_ptr<Stage>> make_stages(const std::string& mode) {
+  std::vector<std::unique_ptr<Stage>> stages;
+  if (mode == "passthrough") stages.push_back(std::make_unique<Passthrough>());
+  return stages;
+}
+
+io::EncodeSettings encode_settings(const Config& cfg) {
+  io::EncodeSettings s;
+  s.codec = cfg.string("encode.codec");
+  s.preset = cfg.string("encode.preset");
+  s.crf = static_cast<int>(cfg.integer("encode.crf", 0, 51));
+  s.tune = cfg.string("encode.tune");
+  s.threads = static_cast<int>(cfg.integer("encode.threads", 0, 64));
+  s.raw_pixel_format = cfg.string("encode.raw_pixel_format");
+  return s;
+}
+
+io::CaptureRequest capture_request(const Config& cfg, const RunOptions& o) {
+  io::CaptureRequest r;
+  r.width = static_cast<int>(cfg.integer("v4l2.width", 16, 8192));
+  r.height = static_cast<int>(cfg.integer("v4l2.height", 16, 8192));
+  r.fps = cfg.real("v4l2.fps", 1, 240);
+  r.pixel_format = cfg.string("v4l2.pixel_format");
+  r.buffers = static_cast<int>(cfg.integer("v4l2.buffers", 2, 32));
+  if (!o.video_size.empty() && std::sscanf(o.video_size.c_str(), "%dx%d", &r.width, &r.height) != 2)
+    throw std::runtime_error("--video-size " + o.video_size + ": expected WIDTHxHEIGHT");
+  if (o.framerate > 0) r.fps = o.framerate;
+  if (!o.pixel_format.empty()) r.pixel_format = o.pixel_format;
+  return r;
+}
+
+// Where frames come from: a file or pipe (decoded, audio handed on) or a V4L2 camera.
+struct Source {
+  std::unique_ptr<io::MediaInput> media;
+  std::unique_ptr<io::V4l2Capture> camera;
+  FrameFormat format;
+  io::OutputVideo video;  // time base, rate and colours the output keeps
+
+  Source(const std::string& url, const Config& cfg, const RunOptions& o,
+         const std::atomic<bool>& stop) {
+    if (is_v4l2_device(url)) {
+      camera = std::make_unique<io::V4l2Capture>(url, capture_request(cfg, o));
+      const io::CaptureFormat& f = camera->format();
+      format = {f.width, f.height, f.fps};
+      video.time_base = {1, 1000000};  // pts: microseconds since the first frame
+      video.frame_rate = av_d2q(f.fps, 100000);
+      return;
+    }
+    media = std::make_unique<io::MediaInput>(
+        url, static_cast<int>(cfg.integer("run.decoder_threads", 0, 64)),
+        [&stop] { return stop.load(); });
+    const io::VideoInfo& info = media->info();
+    const AVStream& s = media->video_stream();
+    format = {info.width, info.height, info.fps};
+    video.time_base = s.time_base;
+    video.frame_rate = av_guess_frame_rate(nullptr, const_cast<AVStream*>(&s), nullptr);
+    video.color_space = s.codecpar->color_space;
+    video.color_range =
+        s.codecpar->color_range == AVCOL_RANGE_JPEG ? AVCOL_RANGE_JPEG : AVCOL_RANGE_MPEG;
+  }
+
+  FrameSource pull(const std::atomic<bool>& stop) {
+    if (camera)
+      return [this, &stop,
+              first = std::optional<FrameClock::time_point>()](FrameRecord& r) mutable {
+        if (!camera->read(r.image, r.arrival, [&stop] { return stop.load(); })) return false;
+        if (!first) first = r.arrival;
+        r.pts = std::chrono::duration_cast<std::chrono::microseconds>(r.arrival - *first).count();
+        return true;
+      };
+    return [this, frame = io::DecodedFrame()](FrameRecord& r) mutable {
+      if (!media->read(frame)) {
+        if (media->truncated())
+          throw std::runtime_error(media->url() + ": the file is cut short; the " +
+                                   "frames before the damage were written");
+        return false;
+      }
+      r.image = std::move(frame.bgr);
+      r.pts = frame.pts;
+      r.arrival = FrameClock::now();
+      return true;
+    };
+  }
+};
+
+// Where frames go: an encoded file or pipe, or a V4L2 output device.
+struct Sink {
+  std::unique_ptr<io::MediaWriter> writer;
+  std::unique_ptr<io::V4l2Output> device;
+
+  Sink(const std::string& url, const Config& cfg, const RunOptions& o, const FrameFormat& f,
+       io::OutputVideo video, Source& source) {
+    if (is_v4l2_device(url)) {
+      device = std::make_unique<io::V4l2Output>(url, f.width, f.height, f.fps > 0 ? f.fps : 30,
+                                                cfg.string("v4l2.output_pixel_format"));
+      return;
+    }
+    video.width = f.width;
+    video.height = f.height;
+    std::vector<const AVStream*> audio;
+    if (source.media) audio = source.media->audio_streams();
+    writer = std::make_unique<io::MediaWriter>(url, o.format, encode_settings(cfg), video, audio);
+    if (source.media)
+      source.media->on_audio([w = writer.get()](const AVPacket& p) { w->write_audio(p); });
+  }
+
+  FrameSink push() {
+    if (device) return [this](const FrameRecord& r) { device->write(r.image); };
+    return [this](const FrameRecord& r) { writer->write_video(r.image, r.pts); };
+  }
+  void finish() {
+    if (writer) writer->finish();
+  }
+};
+
+// "frames 120 in / 118 out / 2 dropped, 29.8 fps" on a terminal, twice a second.
+class StatusLine {
+ public:
+  StatusLine() : enabled_(::isatty(STDERR_FILENO)) {}
+  void update(const RunStats& s) {
+    if (!enabled_ || s.seconds - last_ < 0.5) return;
+    last_ = s.seconds;
+    std::fprintf(stderr, "\rframes %lld in / %lld out / %lld dropped, %.1f fps   ",
+                 static_cast<long long>(s.frames_in), static_cast<long long>(s.frames_out),
+                 static_cast<long long>(s.frames_dropped), s.fps);
+  }
+  void finish() {
+    if (enabled_ && last_ > 0) std::fputc('\n', stderr);
+  }
+
+ private:
+  bool enabled_;
+  double last_ = 0;
+};
+
+void run(const RunOptions& o) {
+  const Config cfg = o.config.load();
+  const std::string mode = o.mode.empty() ? cfg.choice("run.mode", {"passthrough"}) : o.mode;
+  const auto& stop = install_interrupt_handler();
+  // Our messages name the file and the problem; libav's detail would repeat them.
+  av_log_set_level(AV_LOG_FATAL);
+
+  Source source(o.input, cfg, o, stop);
+  const bool live = source.camera != nullptr;
+  PipelineSettings settings;
+  settings.policy = live ? SourcePolicy::live : SourcePolicy::file;
+  settings.max_in_flight = static_cast<int>(cfg.integer("run.max_in_flight", 1, 64));
+  settings.source_name = live ? "capture" : "decode";
+  settings.sink_name = is_v4l2_device(o.output) ? "write" : "encode";
+  Pipeline pipeline(make_stages(mode), settings);
+  const FrameFormat out = pipeline.configure(source.format);
+  Sink sink(o.output, cfg, o, out, source.video, source);
+
+  StatusLine status;
+  std::exception_ptr error;
+  try {
+    pipeline.run(
+        source.pull(stop), sink.push(), [&stop] { return stop.load(); },
+        [&status](const RunStats& s) { status.update(s); });
+  } catch (...) {
+    error = std::current_exception();
+  }
+  status.finish();
+  // Whatever ended the run, the frames that made it out form a finished, playable file.
+  try {
+    sink.finish();
+  } catch (...) {
+    if (!error) error = std::current_exception();
+  }
+  const RunStats& stats = pipeline.stats();
+  if (!o.stats.empty()) {
+    std::ofstream f(o.stats);
+    f << stats.to_json();
+    if (!f) throw std::runtime_error(o.stats + ": cannot write the statistics");
+  }
+  std::fprintf(stderr, "%s%s", stop ? "stopped by signal; output finalised\n" : "",
+               stats.summary().c_str());
+  if (error) std::rethrow_exception(error);
+}
+
+}  // namespace
+
+void add_run_command(CLI::App& app) {
+  auto o = std::make_shared<RunOptions>();
+  CLI::App* cmd = app.add_subcommand(
+      "run", "Stream IN through the puppetry graph to OUT (files, URLs, '-' pipes, /dev/videoN)");
+  cmd->add_option("-i,--input", o->input, "Driver video: file, URL, '-' (stdin) or /dev/videoN")
+      ->required();
+  cmd->add_option("-o,--output", o->output,
+                  "Output: file (container from the extension), '-' (stdout) or /dev/videoN")
+      ->required();
+  cmd->add_option("--mode", o->mode, "What the graph does (default: run.mode)")
+      ->check(CLI::IsMember({"passthrough"}));
+  cmd->add_option("-f,--format", o->format,
+                  "Output container: a libav muxer name, y4m or rawvideo (default: from the "
+                  "name; matroska for '-')");
+  cmd->add_option("--stats", o->stats, "Write the run's statistics as JSON to this file");
+  cmd->add_option("--video-size", o->video_size,
+                  "V4L2 camera size WxH (default: v4l2.width/height)");
+  cmd->add_option("--framerate", o->framerate, "V4L2 camera frame rate (default: v4l2.fps)");
+  cmd->add_option("--pixel-format", o->pixel_format,
+                  "V4L2 camera pixel format fourcc or auto (default: v4l2.pixel_format)");
+  add_config_options(*cmd, o->config);
+  cmd->callback([o] { run(*o); });
+}
+
+}  // namespace persona::cli
