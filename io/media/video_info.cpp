@@ -13,7 +13,8 @@ int rotation_of(const AVStream& stream) {
   const auto* matrix = reinterpret_cast<const std::int32_t*>(
       av_stream_get_side_data(&stream, AV_PKT_DATA_DISPLAYMATRIX, nullptr));
   if (!matrix) return 0;
-  // The display matrix turns counter-clockwise; upright needs the opposite turn.
+  // The display matrix turns counter-clockwise; upright needs the opposite turn (as
+  // ffmpeg's autorotation does).
   const double ccw = av_display_rotation_get(matrix);
   if (std::isnan(ccw)) return 0;
   const int cw = static_cast<int>(std::lround(-ccw / 90.0)) * 90;
