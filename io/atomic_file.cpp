@@ -39,7 +39,12 @@ void release(const std::string& p) {
 
 AtomicFile::AtomicFile(const std::filesystem::path& path) : path_(path) {
   const auto dir = path.has_parent_path() ? path.parent_path() : std::filesystem::path(".");
-  temp_ = dir / ("." + path.filename().string() + ".tmp-" + std::to_string(::getpid()));
+  // Appended piecewise: "." + std::string trips a false -Wrestrict in g++ 12 at -O3.
+  std::string name(1, '.');
+  name += path.filename().string();
+  name += ".tmp-";
+  name += std::to_string(::getpid());
+  temp_ = dir / name;
   const int fd = ::open(temp_.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
   if (fd < 0)
     throw std::runtime_error(path.string() + ": cannot write here (" + std::strerror(errno) + ")");

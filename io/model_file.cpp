@@ -116,7 +116,7 @@ nlohmann::json model_header(const PersonaModel& m) {
           {"rank", m.appearance_basis.rows},
           {"singular_values", m.singular_values},
           {"conditioning", m.conditioning},
-          {"ill_posed", m.ill_posed},
+          {"shape_from_photos", m.shape_from_photos},
           {"synthetic_media_tool", "persona"},
           {"params", m.params}};
 }
@@ -241,7 +241,7 @@ PersonaModel read_model(const std::filesystem::path& path) {
     m.grid.origin_v = header.at("origin").at(1).get<double>();
     m.singular_values = header.at("singular_values").get<std::vector<float>>();
     m.conditioning = header.at("conditioning").get<double>();
-    m.ill_posed = header.at("ill_posed").get<bool>();
+    m.shape_from_photos = header.at("shape_from_photos").get<double>();
     m.params = header.at("params").get<std::string>();
     for (auto& [reason, count] : header.at("rejected_by_reason").items())
       m.rejected[reason] = count.get<int>();

@@ -17,6 +17,25 @@ target_compile_definitions(test_core PRIVATE ${PERSONA_TEST_DEFS})
 add_dependencies(test_core persona)
 catch_discover_tests(test_core)
 
+# Integration: the sample models are built once, as fixtures, by the real command.
+set(TEST_MODELS_DIR ${CMAKE_CURRENT_BINARY_DIR}/models)
+file(MAKE_DIRECTORY ${TEST_MODELS_DIR})
+add_test(NAME build_obama_model
+  COMMAND persona build ${CMAKE_SOURCE_DIR}/samples/obama -o ${TEST_MODELS_DIR}/obama.persona --timings)
+add_test(NAME build_aoc_model
+  COMMAND persona build ${CMAKE_SOURCE_DIR}/samples/aoc/aoc.mp4 -o ${TEST_MODELS_DIR}/aoc.persona --timings)
+set_tests_properties(build_obama_model build_aoc_model PROPERTIES
+  FIXTURES_SETUP sample_models LABELS integration)
+
+file(GLOB INTEGRATION_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/integration/test_*.cpp)
+add_executable(test_integration ${INTEGRATION_TESTS})
+target_link_libraries(test_integration PRIVATE persona_core persona_io Catch2::Catch2WithMain
+                                               persona_warnings)
+target_compile_definitions(test_integration PRIVATE ${PERSONA_TEST_DEFS}
+  PERSONA_TEST_MODELS_DIR="${TEST_MODELS_DIR}")
+add_dependencies(test_integration persona)
+catch_discover_tests(test_integration PROPERTIES FIXTURES_REQUIRED sample_models LABELS integration)
+
 # io and the flow graph: the pipeline with synthetic stages, `persona run` end to end.
 file(GLOB IO_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/io/test_*.cpp)
 add_executable(test_io ${IO_TESTS})

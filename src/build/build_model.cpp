@@ -33,7 +33,7 @@ struct Params {
   double tps_lambda;
   CollectionFlowParams flow;
   int rounds;
-  double prior_weight, prior_weight_ill_posed, min_conditioning;
+  double prior_weight, prior_weight_ill_posed, min_conditioning, full_conditioning;
   PhotometricStereoParams ps;
   int levels;
   ExpressionWeightParams weights;
@@ -50,7 +50,11 @@ struct Params {
         prior_weight(c.real("photometric_stereo.prior_weight", 0.0, 1e6)),
         prior_weight_ill_posed(c.real("photometric_stereo.prior_weight_ill_posed", 0.0, 1e6)),
         min_conditioning(c.real("photometric_stereo.min_conditioning", 0.0, 1.0)),
+        full_conditioning(c.real("photometric_stereo.full_conditioning", 0.0, 1.0)),
         levels(static_cast<int>(c.integer("texture.levels", 1, 8))) {
+    if (min_conditioning > full_conditioning)
+      throw std::runtime_error(
+          "config: photometric_stereo.min_conditioning must not exceed full_conditioning");
     ps.min_intensity = c.real("photometric_stereo.min_intensity", 0.0, 255.0);
     ps.max_intensity = c.real("photometric_stereo.max_intensity", 0.0, 255.0);
     if (ps.min_intensity >= ps.max_intensity)
@@ -291,8 +295,10 @@ PersonaModel ModelBuilder::finish(const ProgressFn& progress, const std::atomic<
 
     // An ill-posed stack (one session, one light) leans on the template: the prior weight
     // and the normals move from the photos' towards the template's as conditioning drops.
-    const double c0 = P.min_conditioning;
-    const double trust = c0 <= 0 ? 1.0 : std::clamp((ps.conditioning - c0) / c0, 0.0, 1.0);
+    const double span = P.full_conditioning - P.min_conditioning;
+    const double trust =
+        span <= 0 ? (ps.conditioning >= P.full_conditioning ? 1.0 : 0.0)
+                  : std::clamp((ps.conditioning - P.min_conditioning) / span, 0.0, 1.0);
     const double prior = P.prior_weight_ill_posed + trust * (P.prior_weight - P.prior_weight_ill_posed);
     cv::Mat3f normals(gsize);
     for (int y = 0; y < gsize.height; ++y)
@@ -302,7 +308,7 @@ PersonaModel ModelBuilder::finish(const ProgressFn& progress, const std::atomic<
         normals(y, x) = v / std::max(1e-6, cv::norm(v));
       }
     model.mean_depth = integrate_normals(normals, mask, I.template_face.depth, prior, I.grid);
-    model.ill_posed = trust < 1.0;
+    model.shape_from_photos = trust;
     I.seconds["photometric_stereo"] += seconds_since(t0);
     check_cancel();
 

@@ -52,9 +52,13 @@ cv::Mat2f compose_displacement(const cv::Mat2f& f, const cv::Mat2f& D) {
 }
 
 void warp_flow_photo(const FlowPhoto& p, cv::Mat1f& image, cv::Mat1b& valid) {
-  cv::Mat2f map = p.base_map;
-  cv::Mat1b base_valid = p.base_valid;
-  if (!p.displacement.empty()) {
+  // Fresh destinations: remap into a header sharing the source's data would overwrite it.
+  cv::Mat2f map;
+  cv::Mat1b base_valid;
+  if (p.displacement.empty()) {
+    map = p.base_map;
+    base_valid = p.base_valid;
+  } else {
     const cv::Mat2f shift = identity_plus(p.displacement);
     cv::remap(p.base_map, map, shift, cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
     cv::remap(p.base_valid, base_valid, shift, cv::noArray(), cv::INTER_LINEAR,
@@ -102,12 +106,13 @@ void collection_flow(std::vector<FlowPhoto>& photos, const cv::Mat1b& mask,
     const Eigen::MatrixXf projected = project(low_rank_subspace(M, params.rank), M);
 
     tbb::parallel_for(0, n, [&](int i) {
+      const cv::Mat1f& image = images[i];
       // Outside the face the projection is the photo itself, so the flow sees no edge there.
-      cv::Mat1f proj = images[i].clone();
+      cv::Mat1f proj = image.clone();
       for (int k = 0; k < p; ++k) proj(pixels[k]) = projected(i, k);
       cv::Mat1b from, to;
       proj.convertTo(from, CV_8U);
-      images[i].convertTo(to, CV_8U);
+      image.convertTo(to, CV_8U);
       // Flow from the projection to the photo: photo(x + f(x)) ~ projection(x).
       cv::Mat2f f = dense_flow(from, to, params);
       const float cap = static_cast<float>(params.max_flow_px);

@@ -47,8 +47,9 @@ void run_build(const BuildOptions& o) {
   // An output that cannot be written fails before any work.
   { io::AtomicFile probe(o.output); }
   const auto& stop = install_interrupt_handler();
-  io::PhotoCollection collection(o.inputs, io::CollectionParams::from_config(cfg));
+  // Every parameter is checked (in the builder) before the inputs are looked at.
   ModelBuilder builder(cfg);
+  io::PhotoCollection collection(o.inputs, io::CollectionParams::from_config(cfg));
   ProgressBar bar;
 
   // Decode in order on one thread, detect in parallel.

@@ -150,8 +150,9 @@ void run_inspect(const InspectOptions& o) {
     std::printf("  %zu photos in the texture bank, %d rejected\n", m.photos.size(),
                 header["rejected"].get<int>());
     for (const auto& [reason, count] : m.rejected) std::printf("    %d %s\n", count, reason.c_str());
-    std::printf("  lighting conditioning %.3f%s\n", m.conditioning,
-                m.ill_posed ? " (ill-posed: the shape leans on the template)" : "");
+    std::printf("  lighting conditioning %.3f: the mean shape is %.0f %% from the photos, %.0f %% "
+                "from the template\n",
+                m.conditioning, 100 * m.shape_from_photos, 100 * (1 - m.shape_from_photos));
     double lo, hi;
     cv::minMaxLoc(m.mean_depth, &lo, &hi, nullptr, nullptr, m.mask);
     std::printf("  mean depth %.2f to %.2f cm\n", lo, hi);

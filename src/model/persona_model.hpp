@@ -42,8 +42,9 @@ struct PersonaModel {
   /// images over the full grid (k x width*height), with the stack's singular values.
   cv::Mat1f appearance_basis;
   std::vector<float> singular_values;
-  double conditioning = 0;  ///< sigma_4 / sigma_2 of the stack: lighting variation
-  bool ill_posed = false;   ///< photometric stereo leaned on the template prior
+  double conditioning = 0;  ///< sigma_4 / sigma_1 of the stack: lighting variation
+  /// How much of the mean shape comes from the photos (1) rather than the template (0).
+  double shape_from_photos = 1;
 
   /// Average texture after each stage of the alignment (paper fig. 6): frontalized only,
   /// + TPS, + dense Collection Flow, and the eq. 3 multi-scale blend at the mean expression.

@@ -46,23 +46,28 @@ TEST_CASE("collection flow: a synthetic collection with known warps is aligned t
   cv::Mat1f base;
   base8.convertTo(base, CV_32F);
 
-  constexpr int n = 12;
+  constexpr int n = 40;
   std::mt19937 rng(7);
   std::vector<cv::Mat2f> d(n);
   cv::Mat2f mean = cv::Mat2f::zeros(size);
-  for (auto& f : d) f = smooth_field(size, rng, 3.0f), mean += f / n;
+  for (auto& f : d) f = smooth_field(size, rng, 4.0f), mean += f / n;
   for (auto& f : d) f -= mean;  // the collection's average geometry is the base's
 
+  // Photo i: the face's albedo under its own Lambertian light (ambient + a direction within
+  // 45 deg of frontal, on the template's normals: the rank-4 model of [14]), seen through d_i.
   std::uniform_real_distribution<float> U(-1, 1);
+  const cv::Mat3f& normals = T.frontal.normals;
   std::vector<FlowPhoto> photos(n);
   for (int i = 0; i < n; ++i) {
-    // Photo i: base seen through warp d_i, under its own smooth lighting.
-    cv::Mat1f img;
-    cv::remap(base, img, shifted_grid(d[i]), cv::noArray(), cv::INTER_CUBIC, cv::BORDER_REFLECT);
-    const float a = 0.8f + 0.2f * U(rng), bx = 0.3f * U(rng), by = 0.3f * U(rng);
+    const float ambient = 0.3f + 0.1f * U(rng);
+    cv::Vec3f light(0.7f * U(rng), 0.7f * U(rng), 1.f);
+    light = 0.9f * light / cv::norm(light);
+    cv::Mat1f lit(size);
     for (int y = 0; y < size.height; ++y)
       for (int x = 0; x < size.width; ++x)
-        img(y, x) *= a * (1 + bx * (x - size.width / 2.f) / size.width + by * (y - size.height / 2.f) / size.height);
+        lit(y, x) = base(y, x) * (ambient + std::max(0.f, light.dot(normals(y, x))));
+    cv::Mat1f img;
+    cv::remap(lit, img, shifted_grid(d[i]), cv::noArray(), cv::INTER_CUBIC, cv::BORDER_REFLECT);
     photos[i].source = img;
     photos[i].base_map = shifted_grid(cv::Mat2f::zeros(size));
     photos[i].base_valid = cv::Mat1b(size, 255);

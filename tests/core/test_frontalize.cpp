@@ -30,8 +30,16 @@ TEST_CASE("frontalize: the template at known yaw/pitch/roll gives back its pose 
         CHECK(a.pitch == Approx(pitch).margin(1.0));
         CHECK(a.roll == Approx(roll).margin(1.0));
         CHECK(f.fit_error < 1e-3);
-        // The photo's landmarks land back on the template's grid positions.
-        for (int i : kFiducialIndices) CHECK(cv::norm(f.fiducials[i] - T.frontal.landmarks[i]) < 0.1);
+        // The photo's landmarks land back on the template's grid positions, wherever the
+        // camera sees them (a hidden point's image position belongs to the surface in front).
+        int seen = 0;
+        for (int i : kFiducialIndices)
+          if (f.visible(cv::Point(T.frontal.landmarks[i]))) {
+            INFO("landmark " << i);
+            CHECK(cv::norm(f.fiducials[i] - T.frontal.landmarks[i]) < 0.1);
+            ++seen;
+          }
+        CHECK(seen >= 35);
         ++cases;
       }
   CHECK(cases == 45);
@@ -74,6 +82,7 @@ TEST_CASE("frontalize: the warp undoes a rendered pose, and hides what the camer
       CHECK(cv::countNonZero(f.visible(near)) > 0.8 * near.area());
     }
   }
-  CHECK(visible_frontal > 0.97);
+  // Near frontal only the steepest rim of the oval faces away by more than min_facing.
+  CHECK(visible_frontal > 0.95);
   CHECK(visible_turned < visible_frontal - 0.05);
 }

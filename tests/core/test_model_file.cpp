@@ -37,7 +37,7 @@ PersonaModel random_model(int photos) {
   cv::randn(m.appearance_basis, 0, 1);
   m.singular_values = {100.f, 10.f, 5.f, 2.5f, 1.f};
   m.conditioning = 0.25;
-  m.ill_posed = true;
+  m.shape_from_photos = 0.375;
   for (cv::Mat3b* a : {&m.average_frontal, &m.average_tps, &m.average_dense, &m.average_multiscale}) {
     a->create(s);
     fill(*a);
@@ -95,7 +95,7 @@ TEST_CASE("model file: the round trip is exact", "[model_file]") {
   CHECK(same(r.appearance_basis, m.appearance_basis));
   CHECK(r.singular_values == m.singular_values);
   CHECK(r.conditioning == m.conditioning);
-  CHECK(r.ill_posed == m.ill_posed);
+  CHECK(r.shape_from_photos == m.shape_from_photos);
   CHECK(same(r.average_frontal, m.average_frontal));
   CHECK(same(r.average_tps, m.average_tps));
   CHECK(same(r.average_dense, m.average_dense));

@@ -76,4 +76,6 @@ TEST_CASE("samples/aoc: a one-session clip builds, leaning on the template", "[i
   // One session, one light: the lighting spans less than the nine Obama sessions.
   const PersonaModel obama = io::read_model(kModels / "obama.persona");
   CHECK(m.conditioning < obama.conditioning);
+  CHECK(m.shape_from_photos < 0.5);
+  CHECK(obama.shape_from_photos == 1.0);
 }

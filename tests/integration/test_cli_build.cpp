@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <sys/wait.h>
+#include <fcntl.h>
 #include <unistd.h>
 
 #include "run_command.hpp"
