@@ -1,0 +1,35 @@
+// ROF denoising with the Huber norm (paper §4, the deformation magnitude f): the minimiser of
+//   E(f) = weight * sum_x H_eps(grad f(x)) + 1/2 * sum_x (f(x) - g(x))^2,
+//   H_eps(v) = |v|^2 / (2 eps) for |v| <= eps, |v| - eps / 2 otherwise,
+// over the pixels of a mask (forward differences between mask pixels: Neumann boundary at
+// the mask's edge; outside it f = g). Solved by the primal-dual algorithm of
+// Chambolle & Pock (2011) in its linearly converging form (Alg. 3: both terms strongly convex),
+// warm-started from the previous solution.
+#pragma once
+
+#include <opencv2/core.hpp>
+
+namespace persona {
+
+struct RofParams {
+  double weight = 1.0;  ///< TV weight (paper §6: 1)
+  double epsilon = 0.05;  ///< Huber epsilon (paper §6: 0.05), in the units of f
+  int iterations = 30;    ///< primal-dual iterations per solve
+};
+
+/// Solver state kept between frames: the primal solution and its dual field.
+struct RofState {
+  cv::Mat1f f;   ///< the last solution
+  cv::Mat2f p;   ///< its dual variable (the scaled gradient direction)
+};
+
+/// Denoises g (CV_32F) inside mask (CV_8U, 255 = data). `state` warm-starts the solve when it
+/// matches g's size and is updated to the new solution. Returns state.f.
+const cv::Mat1f& rof_huber(const cv::Mat1f& g, const cv::Mat1b& mask, const RofParams& params,
+                           RofState& state);
+
+/// E(f) as defined above, for tests and convergence checks.
+double rof_huber_energy(const cv::Mat1f& f, const cv::Mat1f& g, const cv::Mat1b& mask,
+                        const RofParams& params);
+
+}  // namespace persona
