@@ -1,0 +1,84 @@
+// Deformation transfer with magnitude adjustment (paper §4 and fig. 3): the driver's 3-D
+// translation field on its mean mesh becomes a displacement of the puppet's mean mesh, its
+// direction the driver's, its magnitude what the same motion means on the puppet's face
+// (an eyelid closing travels the puppet's own eye height).
+//
+// For each puppet vertex x' (driver position x = B(x')): q = M_D(x) + D(x) is located on the
+// driver's mesh as its foot point (s, t) plus the offset r = q - M_D(s, t); the puppet's
+// counterpart of q is M_P(F(s, t)) + R r, R turning the driver's normal at (s, t) into the
+// puppet's at F(s, t); D' = that - M_P(x'), f = D^ . D' with D^ = D / |D|, denoised by ROF
+// (Huber, TV) to f*; the mesh is M_P + D^ f*. The paper takes the nearest driver *vertex* to
+// q; the continuous foot point and the carried offset make the transfer exact for sub-pixel
+// and out-of-surface motion (driver = puppet gives back D itself) while keeping the paper's
+// magnitude adjustment for motion along the face.
+#pragma once
+
+#include <opencv2/core.hpp>
+
+#include "config/config.hpp"
+#include "face/canonical.hpp"
+#include "math/rof.hpp"
+
+namespace persona {
+
+/// A mean mesh as images on its grid: vertex positions and unit normals (cm).
+struct GridSurface {
+  cv::Mat3f points;
+  cv::Mat3f normals;
+  cv::Mat1b mask;
+};
+
+GridSurface grid_surface(const cv::Mat1f& depth, const cv::Mat1b& mask, const CanonicalGrid& grid);
+
+/// Driver <-> puppet grid correspondence: absolute positions on the other grid.
+struct GridCorrespondence {
+  cv::Mat2f driver_to_puppet;  ///< F: on the driver grid, the puppet grid position
+  cv::Mat2f puppet_to_driver;  ///< B: on the puppet grid, the driver grid position
+  /// The identity (driver and puppet on the same grid, same face).
+  static GridCorrespondence identity(cv::Size size);
+};
+
+struct TransferParams {
+  RofParams rof;        ///< denoising of f, in canonical-grid pixel units (as the paper's mesh)
+  double px_per_cm = 12;  ///< grid scale: f is denoised in pixels, the mesh is in cm
+
+  /// [transfer] and the grid scale.
+  static TransferParams from_config(const Config& cfg, const CanonicalGrid& grid);
+};
+
+class DeformationTransfer {
+ public:
+  /// Fixed per driver/puppet pair; the grids may differ in size.
+  DeformationTransfer(GridSurface driver, GridSurface puppet, GridCorrespondence c,
+                      TransferParams params);
+
+  /// delta: the driver's translation field D on the driver grid (cm). Returns the puppet's
+  /// displacement D^ f* on the puppet grid (cm); keeps the ROF state for the next frame.
+  const cv::Mat3f& process(const cv::Mat3f& delta);
+
+  /// The last frame's raw magnitudes f (before denoising, cm), for tests and inspection.
+  const cv::Mat1f& raw_magnitude() const { return raw_; }
+
+ private:
+  GridSurface driver_, puppet_;
+  GridCorrespondence corr_;
+  TransferParams params_;
+  RofState rof_;
+  cv::Mat1f raw_;
+  cv::Mat3f direction_, displacement_;
+};
+
+/// The unit normal of a grid surface at a grid position.
+cv::Vec3f surface_normal(const GridSurface& s, cv::Point2f p);
+
+/// A 3-D point seen from a grid surface: its foot point on the surface (grid position) and
+/// what remains from there to the point (mostly along the normal).
+struct SurfacePoint {
+  cv::Point2f position;
+  cv::Vec3f offset;
+};
+
+/// Locates q on the surface by Gauss-Newton from `start` (grid position).
+SurfacePoint locate_on_surface(const GridSurface& s, const cv::Vec3f& q, cv::Point2f start);
+
+}  // namespace persona

@@ -1,0 +1,132 @@
+#include <catch2/catch.hpp>
+
+#include <opencv2/imgproc.hpp>
+
+#include "synthetic_face.hpp"
+#include "transfer/deformation_transfer.hpp"
+
+using namespace persona;
+
+namespace {
+
+CanonicalGrid flat_grid(int w, int h) {
+  CanonicalGrid g;
+  g.width = w, g.height = h, g.px_per_cm = 10, g.origin_u = w / 2.0, g.origin_v = h / 2.0;
+  return g;
+}
+
+}  // namespace
+
+TEST_CASE("transfer: the paper's blink closes a 1.5x taller eye by 1.5x the motion",
+          "[transfer]") {
+  // Driver: a flat face, eye between the upper lid (row 25) and the lower lid (row 35),
+  // 1 cm tall; its upper lid (rows 23-27, columns 15-45) moves down onto the lower lid.
+  const CanonicalGrid dg = flat_grid(60, 60), pg = flat_grid(60, 100);
+  const GridSurface driver = grid_surface(cv::Mat1f::zeros(60, 60), cv::Mat1b(60, 60, 255), dg);
+  const GridSurface puppet = grid_surface(cv::Mat1f::zeros(100, 60), cv::Mat1b(100, 60, 255), pg);
+  const float eye_cm = 1.0f;
+  cv::Mat3f delta = cv::Mat3f::zeros(60, 60);
+  const cv::Rect lid(15, 23, 31, 5);
+  delta(lid).setTo(cv::Vec3f(0, -eye_cm, 0));  // +y is up: the lid moves down
+
+  // Puppet: the same face 1.5x taller about the eye centre (row 30 -> row 50).
+  GridCorrespondence c;
+  c.driver_to_puppet.create(60, 60);
+  for (int v = 0; v < 60; ++v)
+    for (int u = 0; u < 60; ++u) c.driver_to_puppet(v, u) = {float(u), 50 + 1.5f * (v - 30)};
+  c.puppet_to_driver.create(100, 60);
+  for (int v = 0; v < 100; ++v)
+    for (int u = 0; u < 60; ++u) c.puppet_to_driver(v, u) = {float(u), 30 + (v - 50) / 1.5f};
+
+  TransferParams params;
+  params.px_per_cm = pg.px_per_cm;
+  params.rof.iterations = 300;
+  DeformationTransfer transfer(driver, puppet, c, params);
+  const cv::Mat3f out = transfer.process(delta);
+
+  // The puppet's upper lid (driver rows 24-26, away from the lid's ends) travels 1.5 cm: its
+  // own eye height, onto its own lower lid.
+  int checked = 0;
+  for (int v = 0; v < 100; ++v)
+    for (int u = 20; u <= 40; ++u) {
+      const float dv = c.puppet_to_driver(v, u)[1];
+      if (dv < 24 || dv > 26) continue;
+      INFO("puppet vertex (" << u << ", " << v << ")");
+      CHECK(transfer.raw_magnitude()(v, u) == Approx(1.5 * eye_cm).epsilon(1e-3));
+      CHECK(out(v, u)[1] == Approx(-1.5 * eye_cm).epsilon(0.05));
+      CHECK(std::abs(out(v, u)[0]) < 1e-4);
+      CHECK(std::abs(out(v, u)[2]) < 1e-4);
+      ++checked;
+    }
+  CHECK(checked > 60);
+  // Where the driver does not move, neither does the puppet.
+  CHECK(cv::norm(out.row(10)) < 1e-3);
+}
+
+TEST_CASE("transfer: driver = puppet gives back the driver's deformation", "[transfer]") {
+  test::TemplateFixture T;
+  const GridSurface face = grid_surface(T.shape.depth, T.shape.mask, T.grid);
+  const cv::Size size = T.grid.size();
+  // A smooth deformation with tangential and normal parts: the mouth region moves down
+  // and out, by up to 0.25 cm.
+  cv::Mat3f delta(size);
+  const cv::Point2f mouth = T.frontal.landmarks[62];
+  for (int v = 0; v < size.height; ++v)
+    for (int u = 0; u < size.width; ++u) {
+      const float r2 = (u - mouth.x) * (u - mouth.x) + (v - mouth.y) * (v - mouth.y);
+      const float a = std::exp(-r2 / (2 * 18.f * 18.f));
+      delta(v, u) = a * (cv::Vec3f(0.05f, -0.2f, 0) + 0.1f * face.normals(v, u));
+    }
+  const TransferParams params = TransferParams::from_config(T.config, T.grid);
+  CHECK(params.rof.weight == 1.0);
+  CHECK(params.rof.epsilon == 0.05);
+  DeformationTransfer transfer(face, face, GridCorrespondence::identity(size), params);
+  const cv::Mat3f out = transfer.process(delta);
+
+  // Before denoising the magnitudes are exactly |D|; after it, the mesh is the driver's
+  // deformation with |D| denoised in the same way: the transfer itself adds nothing.
+  cv::Mat1f len(size);
+  for (int v = 0; v < size.height; ++v)
+    for (int u = 0; u < size.width; ++u) len(v, u) = static_cast<float>(cv::norm(delta(v, u)));
+  cv::Mat1b inner;
+  cv::erode(T.shape.mask, inner, cv::Mat(), cv::Point(-1, -1), 4);
+  cv::Mat1f raw_err;
+  cv::absdiff(transfer.raw_magnitude(), len, raw_err);
+  double worst;
+  cv::minMaxLoc(raw_err, nullptr, &worst, nullptr, nullptr, inner);
+  CHECK(worst < 2e-3);  // cm, of up to 0.25
+
+  RofState s;
+  RofParams rp = params.rof;
+  const cv::Mat1f denoised = rof_huber(cv::Mat1f(len * T.grid.px_per_cm), T.shape.mask, rp, s) /
+                             T.grid.px_per_cm;
+  double max_err = 0;
+  for (int v = 0; v < size.height; ++v)
+    for (int u = 0; u < size.width; ++u)
+      if (inner(v, u) && len(v, u) > 1e-6f) {
+        const cv::Vec3f expect = delta(v, u) / len(v, u) * denoised(v, u);
+        max_err = std::max(max_err, cv::norm(out(v, u) - expect));
+      }
+  CHECK(max_err < 3e-3);
+}
+
+TEST_CASE("transfer: a point off a smooth surface is located at its foot point", "[transfer]") {
+  // A sphere of radius 8 cm on a 100 x 100 grid at 10 px/cm.
+  const CanonicalGrid g = flat_grid(100, 100);
+  cv::Mat1f depth(100, 100);
+  for (int v = 0; v < 100; ++v)
+    for (int u = 0; u < 100; ++u) {
+      const cv::Point3f p = g.point(float(u), float(v), 0);
+      depth(v, u) = std::sqrt(64.f - p.x * p.x - p.y * p.y);
+    }
+  const GridSurface sphere = grid_surface(depth, cv::Mat1b(100, 100, 255), g);
+  for (const cv::Point p : {cv::Point(50, 50), cv::Point(30, 60), cv::Point(65, 35)}) {
+    const cv::Vec3f n = surface_normal(sphere, cv::Point2f(p));
+    const cv::Vec3f q = sphere.points(p) + 0.3f * n;
+    const SurfacePoint foot = locate_on_surface(sphere, q, cv::Point2f(p) + cv::Point2f(-2, 3));
+    INFO("at " << p << ": foot " << foot.position << ", offset " << foot.offset);
+    CHECK(foot.position.x == Approx(p.x).margin(0.05));
+    CHECK(foot.position.y == Approx(p.y).margin(0.05));
+    CHECK(foot.offset.dot(n) == Approx(0.3).margin(2e-3));
+  }
+}
