@@ -20,7 +20,7 @@ endif()
 
 set(PERSONA_SANITIZE "" CACHE STRING "Sanitizers to build with, e.g. address,undefined")
 
-find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs calib3d video optflow highgui)
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs calib3d video optflow highgui face)
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(TBB REQUIRED)
 find_package(dlib REQUIRED)

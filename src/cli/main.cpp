@@ -3,6 +3,7 @@
 #include <exception>
 
 #include "cli/command.hpp"
+#include "cli/exit_status.hpp"
 #include "cli/interrupt.hpp"
 
 namespace persona::cli {
@@ -33,10 +34,14 @@ int main(int argc, char** argv) {
   persona::cli::add_run_command(app);
   persona::cli::add_devices_command(app);
   persona::cli::add_bench_command(app);
+  persona::cli::add_eval_command(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     return app.exit(e);
+  } catch (const persona::cli::ExitStatus& e) {
+    if (*e.what()) std::fprintf(stderr, "%s\n", e.what());
+    return e.code;
   } catch (const persona::cli::Interrupted& e) {
     std::fprintf(stderr, "persona: %s\n", e.what());
     return 130;
