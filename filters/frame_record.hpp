@@ -21,6 +21,7 @@ struct FrameRecord {
   cv::Mat image;                   // BGR8, upright; a stage may replace it with its output
   std::vector<double> stage_ms;    // milliseconds spent in each stage, by stage position
   // The puppetry stages add their results here (landmarks, pose, flow, mesh, texture).
+  std::vector<cv::Point2f> landmarks;  // track: the driver's 68 landmarks; empty: no face
 };
 
 using RecordPtr = std::shared_ptr<FrameRecord>;

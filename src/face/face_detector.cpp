@@ -56,9 +56,10 @@ FaceDetector FaceDetector::clone() const {
   return d;
 }
 
-std::vector<cv::Rect> FaceDetector::detect(const cv::Mat1b& gray) {
+std::vector<cv::Rect> FaceDetector::detect(const cv::Mat1b& gray, int max_side) {
   const int side = std::max(gray.cols, gray.rows);
-  const double scale = std::min(1.0, impl_->params.detect_max_side / static_cast<double>(side));
+  const int limit = max_side > 0 ? max_side : impl_->params.detect_max_side;
+  const double scale = std::min(1.0, limit / static_cast<double>(side));
   cv::Mat1b small = gray;
   if (scale < 1) cv::resize(gray, small, cv::Size(), scale, scale, cv::INTER_AREA);
   dlib::cv_image<unsigned char> img(small);

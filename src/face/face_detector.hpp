@@ -40,8 +40,9 @@ class FaceDetector {
   std::optional<FaceDetection> detect_largest(const cv::Mat1b& gray);
   /// Fits the 68 landmarks inside a face box (thread-safe).
   std::vector<cv::Point2f> fit(const cv::Mat1b& gray, const cv::Rect& box) const;
-  /// Detects all faces (boxes in photo pixels), on a copy scaled to detect_max_side.
-  std::vector<cv::Rect> detect(const cv::Mat1b& gray);
+  /// Detects all faces (boxes in photo pixels), on a copy scaled so its longer side is at
+  /// most max_side (0: the configured detect_max_side).
+  std::vector<cv::Rect> detect(const cv::Mat1b& gray, int max_side = 0);
 
   /// A detector for another thread, sharing this one's landmark model.
   FaceDetector clone() const;

@@ -1,0 +1,118 @@
+#include "filters/track.hpp"
+
+#include <algorithm>
+
+#include <opencv2/imgproc.hpp>
+
+#include "face/landmarks.hpp"
+
+namespace persona {
+namespace {
+
+constexpr int kMouthFirst = 48;  // iBUG 48-67: outer and inner lips
+
+double iou(const cv::Rect2f& a, const cv::Rect2f& b) {
+  const double inter = (a & b).area();
+  return inter / std::max(1e-9, a.area() + b.area() - inter);
+}
+
+}  // namespace
+
+TrackParams TrackParams::from_config(const Config& cfg) {
+  TrackParams p;
+  p.detect = DetectorParams::from_config(cfg);
+  p.redetect_every = static_cast<int>(cfg.integer("track.redetect_every", 1, 100000));
+  p.redetect_max_side = static_cast<int>(cfg.integer("track.redetect_max_side", 80, 8192));
+  p.min_overlap = cfg.real("track.min_overlap", 0.0, 1.0);
+  p.box_hold_iou = cfg.real("track.box_hold_iou", 0.0, 1.0);
+  p.smooth = cfg.choice("track.smoothing", {"one_euro", "none"}) == "one_euro";
+  p.euro.min_cutoff = cfg.real("track.min_cutoff_hz", 1e-3, 1e3);
+  p.euro.beta = cfg.real("track.beta", 0.0, 1e3);
+  p.euro.d_cutoff = cfg.real("track.d_cutoff_hz", 1e-3, 1e3);
+  p.mouth_euro = p.euro;
+  p.mouth_euro.min_cutoff = cfg.real("track.mouth_min_cutoff_hz", 1e-3, 1e3);
+  return p;
+}
+
+TrackStage::TrackStage(const TrackParams& params) : params_(params), detector_(params.detect) {}
+
+FrameFormat TrackStage::configure(const FrameFormat& input) {
+  frame_dt_ = input.fps > 0 ? 1.0 / input.fps : 1.0 / 30;
+  return input;
+}
+
+std::optional<std::vector<cv::Point2f>> TrackStage::detect_and_fit(const cv::Mat1b& gray,
+                                                                    const cv::Rect& area,
+                                                                    int max_side) {
+  auto boxes = detector_.detect(gray(area), max_side);
+  if (boxes.empty()) return std::nullopt;
+  // The largest face, consistently (as persona build does).
+  cv::Rect box = *std::max_element(boxes.begin(), boxes.end(),
+                                   [](const cv::Rect& a, const cv::Rect& b) { return a.area() < b.area(); });
+  box += area.tl();
+  auto lm = detector_.fit(gray, box);
+  // Remember where the detector's box sits relative to the landmarks, to predict the next.
+  const cv::Rect2f lb = cv::boundingRect(lm);
+  box_from_landmarks_ = {(box.x - lb.x) / lb.width, (box.y - lb.y) / lb.height,
+                         box.width / lb.width, box.height / lb.height};
+  return lm;
+}
+
+cv::Rect TrackStage::predicted_box() const {
+  const cv::Rect2f lb = cv::boundingRect(last_);
+  const auto& r = box_from_landmarks_;
+  return cv::Rect(cv::Rect2f(lb.x + r.x * lb.width, lb.y + r.y * lb.height, r.width * lb.width,
+                             r.height * lb.height));
+}
+
+void TrackStage::process(FrameRecord& frame) {
+  cv::Mat1b gray;
+  cv::cvtColor(frame.image, gray, cv::COLOR_BGR2GRAY);
+  const cv::Rect whole(0, 0, gray.cols, gray.rows);
+  std::optional<std::vector<cv::Point2f>> lm;
+
+  const bool periodic = frame.index - last_full_ >= params_.redetect_every;
+  if (last_.empty() || periodic) {
+    // At the start and after a loss at full detection size; periodically at reduced size.
+    ++full_detections_;
+    last_full_ = frame.index;
+    lm = detect_and_fit(gray, whole, last_.empty() ? 0 : params_.redetect_max_side);
+    if (lm) box_ = cv::Rect();  // a fresh detection sets the box anew
+    if (!lm && !last_.empty()) lm = detector_.fit(gray, box_ & whole);
+  } else {
+    const cv::Rect box = box_ & whole;
+    lm = detector_.fit(gray, box);
+    if (iou(cv::boundingRect(*lm), cv::boundingRect(last_)) < params_.min_overlap) {
+      // The fit has drifted off the face: search a crop twice the box around it.
+      ++crop_detections_;
+      const cv::Rect crop = (box + cv::Size(box.width, box.height) - cv::Point(box.width / 2, box.height / 2)) & whole;
+      lm = crop.area() > 0 ? detect_and_fit(gray, crop, 0) : std::nullopt;
+    }
+  }
+
+  if (!lm) {
+    last_.clear();
+    box_ = cv::Rect();
+    frame.landmarks.clear();
+    for (auto& f : filters_) f.reset();
+    return;
+  }
+  last_ = *lm;
+  // The fitting box follows the face only when it has moved: a box that changes with every
+  // frame's landmark noise feeds that noise back into the next fit.
+  const cv::Rect next = predicted_box();
+  if (box_.area() == 0 || iou(cv::Rect2f(next), cv::Rect2f(box_)) < params_.box_hold_iou) box_ = next;
+  frame.landmarks.resize(kLandmarks);
+  for (int i = 0; i < kLandmarks; ++i) {
+    cv::Point2f p = (*lm)[i];
+    if (params_.smooth) {
+      // The lips move fastest of all: they get their own, quicker cutoff.
+      const OneEuroParams& e = i >= kMouthFirst ? params_.mouth_euro : params_.euro;
+      p.x = static_cast<float>(filters_[2 * i](p.x, frame_dt_, e));
+      p.y = static_cast<float>(filters_[2 * i + 1](p.y, frame_dt_, e));
+    }
+    frame.landmarks[i] = p;
+  }
+}
+
+}  // namespace persona

@@ -1,0 +1,60 @@
+// track: the driver's 68 landmarks in every frame (DESIGN §4.2). Detection is expensive, so
+// the full frame is searched only at the start, after a loss and periodically at reduced
+// resolution (a face may appear elsewhere); otherwise the landmarks are fitted in a box
+// predicted from the previous frame's, with a re-detection in a crop around it when the fit
+// degrades. The landmarks are smoothed over time with One Euro filters.
+#pragma once
+
+#include <array>
+#include <optional>
+
+#include "config/config.hpp"
+#include "face/face_detector.hpp"
+#include "filters/stage.hpp"
+#include "math/one_euro.hpp"
+
+namespace persona {
+
+struct TrackParams {
+  DetectorParams detect;
+  int redetect_every = 30;     ///< frames between full-frame searches while tracking
+  int redetect_max_side = 320;  ///< image size of the periodic full-frame search
+  double min_overlap = 0.5;     ///< IoU of the landmarks' box with the previous frame's below
+                                ///< which the fit has degraded
+  double box_hold_iou = 0.9;    ///< the fitting box moves when the face's box overlaps it less
+  bool smooth = true;
+  OneEuroParams euro;        ///< for every landmark but the lips
+  OneEuroParams mouth_euro;  ///< for the lips (iBUG 48-67)
+
+  static TrackParams from_config(const Config& cfg);
+};
+
+class TrackStage : public Stage {
+ public:
+  explicit TrackStage(const TrackParams& params);
+  std::string name() const override { return "track"; }
+  bool serial() const override { return true; }
+  FrameFormat configure(const FrameFormat& input) override;
+  void process(FrameRecord& frame) override;
+
+  /// How often the tracker had to search, for statistics and tests.
+  int full_detections() const { return full_detections_; }
+  int crop_detections() const { return crop_detections_; }
+
+ private:
+  std::optional<std::vector<cv::Point2f>> detect_and_fit(const cv::Mat1b& gray, const cv::Rect& area,
+                                                          int max_side);
+  cv::Rect predicted_box() const;
+
+  TrackParams params_;
+  FaceDetector detector_;
+  double frame_dt_ = 1.0 / 30;
+  std::vector<cv::Point2f> last_;  // the last unsmoothed landmarks; empty when lost
+  cv::Rect box_;                   // where landmarks are fitted while tracking
+  cv::Rect2f box_from_landmarks_;  // detector box relative to the landmarks' bounding box
+  std::int64_t last_full_ = -1'000'000;
+  std::array<OneEuroFilter, 2 * 68> filters_;
+  int full_detections_ = 0, crop_detections_ = 0;
+};
+
+}  // namespace persona

@@ -1,0 +1,86 @@
+// The track stage on the driver sample: a face on every frame, calm when still, following
+// the mouth.
+#include <catch2/catch.hpp>
+
+#include <numeric>
+
+#include "filters/track.hpp"
+#include "io/media/video_reader.hpp"
+
+using namespace persona;
+
+namespace {
+
+std::vector<std::vector<cv::Point2f>> track_clip(const std::string& path, bool smooth, int* full = nullptr) {
+  Config cfg = Config::load_default();
+  cfg.set(std::string("track.smoothing=") + (smooth ? "one_euro" : "none"));
+  TrackStage stage(TrackParams::from_config(cfg));
+  io::VideoReader reader(path);
+  stage.configure({reader.info().width, reader.info().height, reader.info().fps});
+  std::vector<std::vector<cv::Point2f>> out;
+  FrameRecord rec;
+  for (cv::Mat img; reader.read(img);) {
+    rec.image = img;
+    stage.process(rec);
+    out.push_back(rec.landmarks);
+    ++rec.index;
+  }
+  if (full) *full = stage.full_detections();
+  return out;
+}
+
+double pearson(const std::vector<double>& a, const std::vector<double>& b) {
+  const double ma = std::accumulate(a.begin(), a.end(), 0.0) / a.size();
+  const double mb = std::accumulate(b.begin(), b.end(), 0.0) / b.size();
+  double sab = 0, saa = 0, sbb = 0;
+  for (size_t i = 0; i < a.size(); ++i)
+    sab += (a[i] - ma) * (b[i] - mb), saa += (a[i] - ma) * (a[i] - ma), sbb += (b[i] - mb) * (b[i] - mb);
+  return sab / std::sqrt(saa * sbb);
+}
+
+}  // namespace
+
+TEST_CASE("track: aoc.mp4 has a face on every frame, calm when still, mouth followed",
+          "[integration][track]") {
+  const std::string clip = std::string(PERSONA_SAMPLES_DIR) + "/aoc/aoc.mp4";
+  int full = 0;
+  const auto raw = track_clip(clip, false, &full);
+  const auto smooth = track_clip(clip, true);
+  REQUIRE(raw.size() == 200);
+  for (size_t i = 0; i < raw.size(); ++i) {
+    INFO("frame " << i);
+    REQUIRE(raw[i].size() == 68);
+    REQUIRE(smooth[i].size() == 68);
+  }
+  // Full-frame searches only at the start and periodically, not every frame.
+  CHECK(full <= 1 + 200 / 30 + 1);
+
+  // Eye-corner jitter on the stillest second (25 frames) of the unsmoothed track.
+  auto motion = [](const std::vector<std::vector<cv::Point2f>>& t, size_t i) {
+    double m = 0;
+    for (int k : {36, 39, 42, 45}) m += cv::norm(t[i][k] - t[i - 1][k]);
+    return m;
+  };
+  size_t best = 1;
+  double best_sum = 1e18;
+  for (size_t s = 1; s + 25 <= raw.size(); ++s) {
+    double sum = 0;
+    for (size_t i = s; i < s + 25; ++i) sum += motion(raw, i);
+    if (sum < best_sum) best_sum = sum, best = s;
+  }
+  double smooth_sum = 0;
+  for (size_t i = best; i < best + 25; ++i) smooth_sum += motion(smooth, i);
+  INFO("stillest second from frame " << best << ": eye-corner motion " << best_sum
+       << " px raw, " << smooth_sum << " px smoothed");
+  CHECK(smooth_sum * 2 <= best_sum);
+
+  // The mouth's opening (inner lips 62-66) still follows.
+  std::vector<double> open_raw, open_smooth;
+  for (size_t i = 0; i < raw.size(); ++i) {
+    open_raw.push_back(cv::norm(raw[i][62] - raw[i][66]));
+    open_smooth.push_back(cv::norm(smooth[i][62] - smooth[i][66]));
+  }
+  const double r = pearson(open_raw, open_smooth);
+  INFO("mouth opening correlation, smoothed vs raw: " << r);
+  CHECK(r > 0.95);
+}
