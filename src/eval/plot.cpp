@@ -105,7 +105,8 @@ std::vector<double> nice_ticks(double lo, double hi, int target) {
       break;
     }
   std::vector<double> t;
-  for (double v = std::floor(lo / step) * step; v <= hi + step * 0.999; v += step) t.push_back(v);
+  // Multiples of the step, not a running sum, so 0.6 is 0.6 and not 0.6000000000000001.
+  for (double k = std::floor(lo / step); k * step <= hi + step * 0.999; ++k) t.push_back(k * step);
   return t;
 }
 

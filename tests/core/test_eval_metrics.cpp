@@ -1,0 +1,118 @@
+// The building blocks of persona eval: statistics, requirements, the recogniser, plots.
+#include <catch2/catch.hpp>
+
+#include <cmath>
+
+#include <opencv2/imgproc.hpp>
+
+#include "eval/identity.hpp"
+#include "eval/metrics.hpp"
+#include "eval/plot.hpp"
+#include "eval/requirements.hpp"
+#include "synthetic_face.hpp"
+
+using namespace persona;
+using Catch::Matchers::Contains;
+
+TEST_CASE("eval metrics: correlation, quantiles, motion", "[eval]") {
+  const std::vector<double> a{1, 2, 3, 4, 5}, b{2, 4, 6, 8, 10}, c{5, 4, 3, 2, 1};
+  CHECK(eval::correlate(a, b, 1e-6).r == Approx(1));
+  CHECK(eval::correlate(a, c, 1e-6).r == Approx(-1));
+  const auto still = eval::correlate(a, {3, 3, 3, 3, 3}, 1e-6);
+  CHECK(still.r == 0);
+  CHECK(still.output_still);
+  CHECK_FALSE(still.driver_still);
+  CHECK(eval::quantile({4, 1, 3, 2}, 0.5) == Approx(2.5));
+  CHECK(eval::quantile({1, 2, 3, 4, 5}, 0.95) == Approx(4.8));
+  CHECK(std::isnan(eval::quantile({}, 0.5)));
+
+  cv::Mat1b x(20, 20, uchar(10)), y(20, 20, uchar(10)), mask(20, 20, uchar(0));
+  y(cv::Rect(0, 0, 10, 20)) = 30;
+  mask(cv::Rect(5, 0, 10, 20)) = 255;
+  CHECK(eval::mean_abs_change(x, y, mask) == Approx(10));  // half the mask changed by 20
+  CHECK(std::isnan(eval::mean_abs_change(x, y, cv::Mat1b(20, 20, uchar(0)))));
+}
+
+TEST_CASE("eval metrics: flicker sees alternating detail, not a steady drift", "[eval]") {
+  const cv::Mat3b base = test::grid_texture({120, 100});
+  const cv::Mat1b mask(base.size(), uchar(255));
+  const cv::Mat1f d = eval::detail(base, 2.0);
+  CHECK(eval::flicker(d, d, d, mask) == 0);
+  // A linear fade of the detail is smooth in time: no flicker.
+  CHECK(eval::flicker(d * 0.8, d * 0.9, d * 1.0, mask) == Approx(0).margin(1e-4));
+  // Detail that comes and goes frame to frame is flicker.
+  CHECK(eval::flicker(d, d * 0.0, d, mask) > 1);
+}
+
+TEST_CASE("eval requirements: parsing, checking, messages", "[eval]") {
+  const nlohmann::json r = {{"frames", 10},
+                            {"identity", {{"puppet_share", 0.25}}},
+                            {"self_reenactment", {{"psnr", "inf"}, {"ssim", nullptr}}}};
+  const auto req = eval::parse_requirement("identity.puppet_share>=0.9");
+  CHECK(req.key == "identity.puppet_share");
+  CHECK(req.at_least);
+  CHECK(req.value == 0.9);
+  CHECK_FALSE(eval::parse_requirement("frames<=12").at_least);
+  const auto failed = eval::failed_requirements(
+      r, {req, eval::parse_requirement("frames<=12"), eval::parse_requirement("frames>=11"),
+          eval::parse_requirement("self_reenactment.psnr>=inf"),
+          eval::parse_requirement("self_reenactment.ssim>=0.5")});
+  REQUIRE(failed.size() == 3);
+  CHECK(failed[0] == "identity.puppet_share>=0.9 failed: measured 0.25");
+  CHECK(failed[1] == "frames>=11 failed: measured 10");
+  CHECK(failed[2] == "self_reenactment.ssim>=0.5 failed: not measured");
+  CHECK_THROWS_WITH(eval::parse_requirement("frames>0"), Contains("expected KEY>=VALUE"));
+  CHECK_THROWS_WITH(eval::parse_requirement("frames>=ten"), Contains("'ten' is not a number"));
+  CHECK_THROWS_WITH(eval::report_value(r, "identity.share"),
+                    Contains("no figure 'identity.share'"));
+  CHECK_THROWS_WITH(eval::report_value(r, "identity"), Contains("not a figure"));
+}
+
+TEST_CASE("eval identity: the recogniser tells two synthetic faces apart", "[eval]") {
+  test::TemplateFixture T;
+  const eval::IdentityParams p = eval::IdentityParams::from_config(T.config);
+  const cv::Mat3b a = test::grid_texture(T.grid.size());
+  cv::Mat3b b;
+  cv::flip(a, b, 0);  // same statistics, different face
+  cv::RNG rng(7);
+  const auto variant = [&](const cv::Mat3b& t) {
+    cv::Mat3b n(t.size());
+    rng.fill(n, cv::RNG::NORMAL, 0, 6);
+    return eval::identity_image(t + n, T.shape.mask, T.shape.mask, p);
+  };
+  std::vector<cv::Mat1b> pa, pb;
+  for (int i = 0; i < 5; ++i) pa.push_back(variant(a)), pb.push_back(variant(b));
+  const eval::IdentityRecogniser rec(pa, pb, p);
+  for (int i = 0; i < 5; ++i) {
+    CHECK(rec.score(variant(a)).nearer_puppet());
+    CHECK(rec.score(variant(a)).margin() > 0);
+    CHECK_FALSE(rec.score(variant(b)).nearer_puppet());
+  }
+  CHECK_THROWS_AS(eval::IdentityRecogniser(pa, {}, p), std::invalid_argument);
+}
+
+TEST_CASE("eval plots: ticks, and charts that draw what they are given", "[eval]") {
+  const auto unit = eval::nice_ticks(0, 1);
+  REQUIRE(unit.size() == 6);
+  for (int i = 0; i < 6; ++i) CHECK(unit[i] == Approx(0.2 * i));
+  const auto t = eval::nice_ticks(-7.3, 18.2);
+  CHECK(t.front() <= -7.3);
+  CHECK(t.back() >= 18.2);
+
+  eval::LineChart c;
+  c.title = "t";
+  c.series = {{"a", {0, 1, 2, 3}, {0, 1, NAN, 3}, eval::palette::kBlue, false}};
+  const cv::Mat3b img = eval::draw_line_chart(c);
+  CHECK(img.size() == c.size);
+  // The series' colour is on the chart (the line and its legend entry).
+  cv::Mat1b blue;
+  cv::inRange(img, cv::Scalar(170, 100, 20), cv::Scalar(190, 120, 40), blue);
+  CHECK(cv::countNonZero(blue) > 50);
+
+  eval::BarChart b;
+  b.categories = {"decode", "encode"};
+  b.bar_labels = {"p50", "p99"};
+  b.bar_colours = {eval::palette::kBlue, eval::palette::kOrange};
+  b.values = {{1, 2}, {5, 8}};
+  CHECK(eval::draw_bar_chart(b).size() == b.size);
+}
