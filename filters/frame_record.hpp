@@ -6,9 +6,12 @@
 #include <chrono>
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <vector>
 
 #include <opencv2/core.hpp>
+
+#include "geometry/pose.hpp"
 
 namespace persona {
 
@@ -22,6 +25,8 @@ struct FrameRecord {
   std::vector<double> stage_ms;    // milliseconds spent in each stage, by stage position
   // The puppetry stages add their results here (landmarks, pose, flow, mesh, texture).
   std::vector<cv::Point2f> landmarks;  // track: the driver's 68 landmarks; empty: no face
+  std::optional<Pose> pose;            // pose: the driver's head in the camera
+  Camera camera;                       // pose: the camera assumed for the frame
 };
 
 using RecordPtr = std::shared_ptr<FrameRecord>;

@@ -11,7 +11,7 @@ set(PERSONA_TEST_DEFS
 
 file(GLOB CORE_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/core/test_*.cpp)
 add_executable(test_core ${CORE_TESTS})
-target_link_libraries(test_core PRIVATE persona_core persona_io Catch2::Catch2WithMain
+target_link_libraries(test_core PRIVATE persona_core persona_io persona_filters Catch2::Catch2WithMain
                                         persona_warnings)
 target_compile_definitions(test_core PRIVATE ${PERSONA_TEST_DEFS})
 add_dependencies(test_core persona)

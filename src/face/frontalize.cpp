@@ -62,6 +62,61 @@ cv::Point2f invert_map(const cv::Mat2f& map, cv::Point2f point, cv::Point2f p) {
   return p;
 }
 
+void frontal_map(const Pose& pose, const Camera& camera, cv::Size image_size,
+                 const FrontalizationShape& shape, const CanonicalGrid& grid,
+                 const FrontalizeParams& params, cv::Mat2f& map, cv::Mat1b& visible) {
+  // Project every grid point of the shape into the photo: the frontal warp.
+  const int W = grid.width, H = grid.height;
+  map.create(H, W);
+  cv::Mat1f cam_depth(H, W);
+  cv::Mat1b facing(H, W);
+  cv::parallel_for_(cv::Range(0, H), [&](const cv::Range& rows) {
+    for (int v = rows.start; v < rows.end; ++v)
+      for (int u = 0; u < W; ++u) {
+        const cv::Point3f X = grid.point(u, v, shape.shape.depth(v, u));
+        const cv::Vec3d c = pose.to_camera(X);
+        map(v, u) = {static_cast<float>(camera.centre.x + camera.focal * c[0] / c[2]),
+                       static_cast<float>(camera.centre.y + camera.focal * c[1] / c[2])};
+        cam_depth(v, u) = static_cast<float>(c[2]);
+        const cv::Vec3f n = shape.normals(v, u);
+        const cv::Vec3d nc = pose.R * cv::Vec3d(n[0], n[1], n[2]);
+        const double cosang = -nc.dot(c) / cv::norm(c);
+        facing(v, u) = cosang > params.min_facing ? 255 : 0;
+      }
+  });
+
+  // Visibility z-buffer in photo space, on cells about two grid steps wide so the
+  // projected grid has no holes; a point is hidden when something is nearer in its cell.
+  const cv::Vec2f step = map(H / 2, W / 2 + 1) - map(H / 2, W / 2);
+  const double cell = std::max(1.0, 2.0 * cv::norm(step));
+  const int cw = static_cast<int>(image_size.width / cell) + 1;
+  const int ch = static_cast<int>(image_size.height / cell) + 1;
+  cv::Mat1f zbuf(ch, cw, std::numeric_limits<float>::max());
+  auto cell_of = [&](cv::Vec2f p, int& cx, int& cy) {
+    cx = static_cast<int>(std::floor(p[0] / cell));
+    cy = static_cast<int>(std::floor(p[1] / cell));
+    return cx >= 0 && cy >= 0 && cx < cw && cy < ch;
+  };
+  for (int v = 0; v < H; ++v)
+    for (int u = 0; u < W; ++u) {
+      int cx, cy;
+      if (shape.shape.mask(v, u) && cell_of(map(v, u), cx, cy))
+        zbuf(cy, cx) = std::min(zbuf(cy, cx), cam_depth(v, u));
+    }
+  visible = cv::Mat1b::zeros(H, W);
+  const float tol = static_cast<float>(params.occlusion_tolerance_cm);
+  for (int v = 0; v < H; ++v)
+    for (int u = 0; u < W; ++u) {
+      int cx, cy;
+      const cv::Vec2f p = map(v, u);
+      if (shape.shape.mask(v, u) && facing(v, u) && cell_of(p, cx, cy) &&
+          p[0] <= image_size.width - 1 && p[1] <= image_size.height - 1 &&
+          cam_depth(v, u) <= zbuf(cy, cx) + tol)
+        visible(v, u) = 255;
+    }
+
+}
+
 Frontalization frontalize(const std::vector<cv::Point2f>& landmarks, cv::Size image_size,
                           const FrontalizationShape& shape, const CanonicalGrid& grid,
                           const FrontalizeParams& params) {
@@ -79,55 +134,7 @@ Frontalization frontalize(const std::vector<cv::Point2f>& landmarks, cv::Size im
   const double iod = cv::norm(landmarks[ibug::kRightEyeOuter] - landmarks[ibug::kLeftEyeOuter]);
   f.fit_error = reprojection_rms(model, image, f.camera, f.pose) / std::max(iod, 1.0);
 
-  // Project every grid point of the shape into the photo: the frontal warp.
-  const int W = grid.width, H = grid.height;
-  f.map.create(H, W);
-  cv::Mat1f cam_depth(H, W);
-  cv::Mat1b facing(H, W);
-  cv::parallel_for_(cv::Range(0, H), [&](const cv::Range& rows) {
-    for (int v = rows.start; v < rows.end; ++v)
-      for (int u = 0; u < W; ++u) {
-        const cv::Point3f X = grid.point(u, v, shape.shape.depth(v, u));
-        const cv::Vec3d c = f.pose.to_camera(X);
-        f.map(v, u) = {static_cast<float>(f.camera.centre.x + f.camera.focal * c[0] / c[2]),
-                       static_cast<float>(f.camera.centre.y + f.camera.focal * c[1] / c[2])};
-        cam_depth(v, u) = static_cast<float>(c[2]);
-        const cv::Vec3f n = shape.normals(v, u);
-        const cv::Vec3d nc = f.pose.R * cv::Vec3d(n[0], n[1], n[2]);
-        const double cosang = -nc.dot(c) / cv::norm(c);
-        facing(v, u) = cosang > params.min_facing ? 255 : 0;
-      }
-  });
-
-  // Visibility z-buffer in photo space, on cells about two grid steps wide so the
-  // projected grid has no holes; a point is hidden when something is nearer in its cell.
-  const cv::Vec2f step = f.map(H / 2, W / 2 + 1) - f.map(H / 2, W / 2);
-  const double cell = std::max(1.0, 2.0 * cv::norm(step));
-  const int cw = static_cast<int>(image_size.width / cell) + 1;
-  const int ch = static_cast<int>(image_size.height / cell) + 1;
-  cv::Mat1f zbuf(ch, cw, std::numeric_limits<float>::max());
-  auto cell_of = [&](cv::Vec2f p, int& cx, int& cy) {
-    cx = static_cast<int>(std::floor(p[0] / cell));
-    cy = static_cast<int>(std::floor(p[1] / cell));
-    return cx >= 0 && cy >= 0 && cx < cw && cy < ch;
-  };
-  for (int v = 0; v < H; ++v)
-    for (int u = 0; u < W; ++u) {
-      int cx, cy;
-      if (shape.shape.mask(v, u) && cell_of(f.map(v, u), cx, cy))
-        zbuf(cy, cx) = std::min(zbuf(cy, cx), cam_depth(v, u));
-    }
-  f.visible = cv::Mat1b::zeros(H, W);
-  const float tol = static_cast<float>(params.occlusion_tolerance_cm);
-  for (int v = 0; v < H; ++v)
-    for (int u = 0; u < W; ++u) {
-      int cx, cy;
-      const cv::Vec2f p = f.map(v, u);
-      if (shape.shape.mask(v, u) && facing(v, u) && cell_of(p, cx, cy) &&
-          p[0] <= image_size.width - 1 && p[1] <= image_size.height - 1 &&
-          cam_depth(v, u) <= zbuf(cy, cx) + tol)
-        f.visible(v, u) = 255;
-    }
+  frontal_map(f.pose, f.camera, image_size, shape, grid, params, f.map, f.visible);
 
   f.fiducials.resize(kLandmarks);
   for (int i = 0; i < kLandmarks; ++i)

@@ -45,6 +45,13 @@ struct Frontalization {
   double fit_error = 0;  ///< RMS reprojection of the 49 fiducials / inter-ocular distance
 };
 
+/// The frontal warp of a photo taken by `camera` at `pose`: the map grid -> photo pixel through
+/// the shape's depth, and the visibility of each grid pixel (facing the camera, not hidden
+/// behind another part of the face, inside the photo).
+void frontal_map(const Pose& pose, const Camera& camera, cv::Size image_size,
+                 const FrontalizationShape& shape, const CanonicalGrid& grid,
+                 const FrontalizeParams& params, cv::Mat2f& map, cv::Mat1b& visible);
+
 /// Frontalizes a photo of `image_size` (the camera is derived from it; the photo may be
 /// cropped later, the map is in full-photo pixels) with its 68 landmarks.
 Frontalization frontalize(const std::vector<cv::Point2f>& landmarks, cv::Size image_size,

@@ -1,0 +1,39 @@
+#include "filters/pose.hpp"
+
+#include "face/landmarks.hpp"
+
+namespace persona {
+
+PoseParams PoseParams::from_config(const Config& cfg) {
+  PoseParams p;
+  p.focal_factor = cfg.real("frontalize.focal_factor", 0.2, 10.0);
+  p.focal_px = cfg.real("pose.focal_px", 0.0, 1e6);
+  return p;
+}
+
+PoseStage::PoseStage(const PersonaModel& driver, const PoseParams& params) : params_(params) {
+  const auto lifted = lift(driver.mean_fiducials, driver.mean_depth, driver.grid);
+  for (int i : kFiducialIndices) model_.push_back(lifted[i]);
+}
+
+FrameFormat PoseStage::configure(const FrameFormat& input) {
+  camera_ = Camera::for_image({input.width, input.height}, params_.focal_factor);
+  if (params_.focal_px > 0) camera_.focal = params_.focal_px;
+  previous_.reset();
+  return input;
+}
+
+void PoseStage::process(FrameRecord& frame) {
+  frame.camera = camera_;
+  if (frame.landmarks.empty()) {
+    frame.pose.reset();
+    previous_.reset();
+    return;
+  }
+  std::vector<cv::Point2f> image;
+  for (int i : kFiducialIndices) image.push_back(frame.landmarks[i]);
+  previous_ = solve_pose(model_, image, camera_, previous_ ? &*previous_ : nullptr);
+  frame.pose = previous_;
+}
+
+}  // namespace persona

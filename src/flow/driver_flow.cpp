@@ -1,0 +1,124 @@
+#include "flow/driver_flow.hpp"
+
+#include <cmath>
+
+#include <Eigen/Dense>
+#include <opencv2/imgproc.hpp>
+
+#include "face/landmarks.hpp"
+#include "math/tps.hpp"
+
+namespace persona {
+
+DriverFlowParams DriverFlowParams::from_config(const Config& cfg) {
+  DriverFlowParams p;
+  p.alpha = cfg.real("collection_flow.alpha", 0.0, 1000.0);
+  p.max_flow_px = cfg.real("collection_flow.max_flow_px", 0.0, 100.0);
+  p.tps_lambda = cfg.real("tps.lambda", 0.0, 1e9);
+  p.frontalize = FrontalizeParams::from_config(cfg);
+  return p;
+}
+
+cv::Mat1f relight(const cv::Mat1f& frontal, const cv::Mat1b& visible, const PersonaModel& m) {
+  const int k = m.appearance_basis.rows;
+  const int W = m.grid.width;
+  // Normal equations of the fit on the pixels the frame saw: k x k, k = 4.
+  Eigen::MatrixXd A = Eigen::MatrixXd::Zero(k, k);
+  Eigen::VectorXd b = Eigen::VectorXd::Zero(k);
+  std::vector<const float*> rows(k);
+  for (int r = 0; r < k; ++r) rows[r] = m.appearance_basis[r];
+  for (int y = 0; y < frontal.rows; ++y)
+    for (int x = 0; x < frontal.cols; ++x) {
+      if (!visible(y, x) || !m.mask(y, x)) continue;
+      const int i = y * W + x;
+      for (int r = 0; r < k; ++r) {
+        b[r] += rows[r][i] * frontal(y, x);
+        for (int c = 0; c <= r; ++c) A(r, c) += rows[r][i] * rows[c][i];
+      }
+    }
+  A = A.selfadjointView<Eigen::Lower>();
+  const Eigen::VectorXd coef = A.ldlt().solve(b);
+  cv::Mat1f out = frontal.clone();
+  for (int y = 0; y < frontal.rows; ++y)
+    for (int x = 0; x < frontal.cols; ++x) {
+      if (!m.mask(y, x)) continue;
+      double v = 0;
+      for (int r = 0; r < k; ++r) v += coef[r] * rows[r][y * W + x];
+      out(y, x) = static_cast<float>(v);
+    }
+  return out;
+}
+
+cv::Mat3f lift_flow(const cv::Mat2f& flow, const cv::Mat1f& depth, const CanonicalGrid& grid) {
+  cv::Mat3f delta(flow.size());
+  for (int v = 0; v < flow.rows; ++v)
+    for (int u = 0; u < flow.cols; ++u) {
+      const cv::Point2f to(u + flow(v, u)[0], v + flow(v, u)[1]);
+      const cv::Point3f a = grid.point(float(u), float(v), depth(v, u));
+      const cv::Point3f b = grid.point(to.x, to.y, sample_depth(depth, to));
+      delta(v, u) = {b.x - a.x, b.y - a.y, b.z - a.z};
+    }
+  return delta;
+}
+
+DriverFlow::DriverFlow(const PersonaModel& driver, const DriverFlowParams& params)
+    : driver_(driver),
+      params_(params),
+      shape_(frontalization_shape(FaceShape{driver.mean_depth, driver.mask}, driver.mean_fiducials,
+                                  driver.grid)),
+      // DIS starts from the flow it is given when that has the image's size.
+      dis_(cv::DISOpticalFlow::create(cv::DISOpticalFlow::PRESET_MEDIUM)) {
+  dis_->setVariationalRefinementAlpha(static_cast<float>(params.alpha));
+  driver.mask.convertTo(weight_, CV_32F, 1.0 / 255);
+  cv::GaussianBlur(weight_, weight_, cv::Size(0, 0), 3.0);
+}
+
+cv::Mat2f DriverFlow::flow(const cv::Mat1f& frontal, const cv::Mat1b& visible, const cv::Mat2f& init) {
+  cv::Mat1b from, to;
+  relight(frontal, visible, driver_).convertTo(from, CV_8U);
+  frontal.convertTo(to, CV_8U);
+  cv::Mat2f f = init.clone();
+  dis_->calc(from, to, f);
+  // Where the frame did not see the face, only the fiducials know: keep the initial flow.
+  const float cap = static_cast<float>(params_.max_flow_px);
+  for (int y = 0; y < f.rows; ++y)
+    for (int x = 0; x < f.cols; ++x) {
+      cv::Vec2f d = visible(y, x) ? f(y, x) - init(y, x) : cv::Vec2f(0, 0);
+      const float len = std::sqrt(d.dot(d));
+      if (len > cap) d *= cap / len;
+      f(y, x) = init(y, x) + weight_(y, x) * d;
+    }
+  return f;
+}
+
+const DriverFlow::Result& DriverFlow::process(const cv::Mat& frame,
+                                              const std::vector<cv::Point2f>& landmarks,
+                                              const Pose& pose, const Camera& camera) {
+  const CanonicalGrid& grid = driver_.grid;
+  Result& r = result_;
+  cv::Mat2f map;
+  frontal_map(pose, camera, frame.size(), shape_, grid, params_.frontalize, map, r.visible);
+  cv::Mat gray;
+  cv::cvtColor(frame, gray, cv::COLOR_BGR2GRAY);
+  cv::Mat1b g8;
+  cv::remap(gray, g8, map, cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+  g8.convertTo(r.frontal, CV_32F);
+
+  // The initial flow: the TPS taking the mean fiducials to where this frame's are on the grid.
+  std::vector<cv::Point2f> mean, now;
+  for (int i : kFiducialIndices) {
+    mean.push_back(driver_.mean_fiducials[i]);
+    now.push_back(invert_map(map, landmarks[i], driver_.mean_fiducials[i]));
+  }
+  const cv::Mat2f tps = ThinPlateSpline(mean, now, params_.tps_lambda).map(grid.size());
+  cv::Mat2f init(grid.size());
+  for (int y = 0; y < grid.height; ++y)
+    for (int x = 0; x < grid.width; ++x) init(y, x) = tps(y, x) - cv::Vec2f(float(x), float(y));
+
+  r.flow = flow(r.frontal, r.visible, init);
+  r.projection = relight(r.frontal, r.visible, driver_);
+  r.delta = lift_flow(r.flow, driver_.mean_depth, grid);
+  return r;
+}
+
+}  // namespace persona

@@ -1,0 +1,63 @@
+// The driver's 3-D flow (DESIGN §4.4, the role of the paper's [21]): how the driver's face
+// in this frame departs from its mean shape. The frame is frontalized onto the driver's grid
+// with its mean depth and pose, projected onto the driver's rank-4 appearance subspace (the
+// mean expression under this frame's light), and the 2-D flow from that projection to the
+// frontalized frame, initialised with the TPS of the fiducial displacements, is lifted to a
+// 3-D translation field on the driver's mean mesh.
+#pragma once
+
+#include <opencv2/core.hpp>
+#include <opencv2/video/tracking.hpp>
+
+#include "config/config.hpp"
+#include "face/frontalize.hpp"
+#include "model/persona_model.hpp"
+
+namespace persona {
+
+struct DriverFlowParams {
+  double alpha = 20;        ///< smoothness of DIS's variational refinement
+  double max_flow_px = 12;  ///< flows larger than this (grid px) are clamped
+  double tps_lambda = 10;   ///< the initialising TPS (paper eq. 1)
+  FrontalizeParams frontalize;
+
+  static DriverFlowParams from_config(const Config& cfg);
+};
+
+/// The frontalized frame projected onto a model's appearance subspace, fitted on the visible
+/// face pixels only (least squares): the model's mean expression under the frame's light.
+cv::Mat1f relight(const cv::Mat1f& frontal, const cv::Mat1b& visible, const PersonaModel& model);
+
+/// 3-D translation field of a grid flow on a mean shape: the surface point at x + w(x)
+/// minus the one at x (cm).
+cv::Mat3f lift_flow(const cv::Mat2f& flow, const cv::Mat1f& depth, const CanonicalGrid& grid);
+
+class DriverFlow {
+ public:
+  explicit DriverFlow(const PersonaModel& driver, const DriverFlowParams& params);
+
+  struct Result {
+    cv::Mat1f frontal;      ///< the frame on the driver's grid (gray)
+    cv::Mat1b visible;      ///< where the frame saw the face
+    cv::Mat1f projection;   ///< its relit mean expression
+    cv::Mat2f flow;         ///< projection(x) ~ frontal(x + flow(x)), grid px
+    cv::Mat3f delta;        ///< the 3-D translation field on the driver's mean mesh, cm
+  };
+
+  /// One frame (BGR) with its 68 landmarks, pose and camera.
+  const Result& process(const cv::Mat& frame, const std::vector<cv::Point2f>& landmarks,
+                        const Pose& pose, const Camera& camera);
+
+  /// The grid flow alone, from a frontalized frame and an initial flow (for tests).
+  cv::Mat2f flow(const cv::Mat1f& frontal, const cv::Mat1b& visible, const cv::Mat2f& init);
+
+ private:
+  const PersonaModel& driver_;
+  DriverFlowParams params_;
+  FrontalizationShape shape_;
+  cv::Ptr<cv::DISOpticalFlow> dis_;
+  cv::Mat1f weight_;  // the face mask, feathered: flow is trusted inside the face
+  Result result_;
+};
+
+}  // namespace persona

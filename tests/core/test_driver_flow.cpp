@@ -1,0 +1,142 @@
+#include <catch2/catch.hpp>
+
+#include <random>
+
+#include <opencv2/imgproc.hpp>
+
+#include "flow/driver_flow.hpp"
+#include "synthetic_face.hpp"
+
+using namespace persona;
+
+namespace {
+
+/// The template as a driver model whose appearance subspace is exactly its Lambertian
+/// lighting space: albedo x [1, nx, ny, nz], orthonormalised over the face.
+struct SyntheticDriver {
+  test::TemplateFixture T;
+  PersonaModel model;
+  cv::Mat1f albedo;
+
+  SyntheticDriver() {
+    model.grid = T.grid;
+    model.mask = T.shape.mask;
+    model.mean_depth = T.shape.depth;
+    model.mean_fiducials = T.frontal.landmarks;
+    cv::Mat1b gray;
+    cv::cvtColor(test::grid_texture(T.grid.size()), gray, cv::COLOR_BGR2GRAY);
+    gray.convertTo(albedo, CV_32F, 1.0 / 255);
+    const int n = T.grid.width * T.grid.height;
+    cv::Mat1f B(4, n, 0.f);
+    for (int y = 0; y < T.grid.height; ++y)
+      for (int x = 0; x < T.grid.width; ++x) {
+        if (!T.shape.mask(y, x)) continue;
+        const cv::Vec3f nv = T.frontal.normals(y, x);
+        const float a = albedo(y, x);
+        const float v[4] = {a, a * nv[0], a * nv[1], a * nv[2]};
+        for (int r = 0; r < 4; ++r) B(r, y * T.grid.width + x) = v[r];
+      }
+    // Gram-Schmidt over the rows.
+    for (int r = 0; r < 4; ++r) {
+      for (int q = 0; q < r; ++q) B.row(r) -= B.row(q).dot(B.row(r)) * B.row(q);
+      B.row(r) /= cv::norm(B.row(r));
+    }
+    model.appearance_basis = B;
+  }
+
+  /// The face under a directional light (plus ambient), 0-255.
+  cv::Mat1f lit(const cv::Vec3f& light, float ambient) const {
+    cv::Mat1f img(T.grid.size(), 0.f);
+    for (int y = 0; y < img.rows; ++y)
+      for (int x = 0; x < img.cols; ++x)
+        img(y, x) = 255 * albedo(y, x) * (ambient + std::max(0.f, light.dot(T.frontal.normals(y, x))));
+    return img;
+  }
+};
+
+cv::Mat2f smooth_warp(cv::Size size, cv::Point2f centre, cv::Vec2f amplitude, float sigma) {
+  cv::Mat2f d(size);
+  for (int y = 0; y < size.height; ++y)
+    for (int x = 0; x < size.width; ++x) {
+      const float r2 = (x - centre.x) * (x - centre.x) + (y - centre.y) * (y - centre.y);
+      d(y, x) = amplitude * std::exp(-r2 / (2 * sigma * sigma));
+    }
+  return d;
+}
+
+cv::Mat2f plus_grid(const cv::Mat2f& d) {
+  cv::Mat2f m(d.size());
+  for (int y = 0; y < d.rows; ++y)
+    for (int x = 0; x < d.cols; ++x) m(y, x) = d(y, x) + cv::Vec2f(float(x), float(y));
+  return m;
+}
+
+}  // namespace
+
+TEST_CASE("driver flow: a frontalized face warped by a known smooth field is recovered",
+          "[driver_flow]") {
+  SyntheticDriver S;
+  DriverFlow flow(S.model, DriverFlowParams::from_config(S.T.config));
+  const cv::Mat1f lit = S.lit(cv::normalize(cv::Vec3f(0.3f, 0.4f, 1.f)), 0.25f);
+  // The frame: an expression moving the mouth region down and aside by up to 3 px.
+  const cv::Size size = S.T.grid.size();
+  const cv::Mat2f g = smooth_warp(size, S.T.frontal.landmarks[62], {1.5f, 3.f}, 20.f);
+  cv::Mat1f frontal;
+  cv::remap(lit, frontal, plus_grid(g), cv::noArray(), cv::INTER_CUBIC, cv::BORDER_REPLICATE);
+  const cv::Mat1b visible = S.T.shape.mask.clone();
+  const cv::Mat2f w = flow.flow(frontal, visible, cv::Mat2f::zeros(size));
+  // projection(x) ~ frontal(x + w(x)) = lit(x + w + g(x + w)): the residual w + g(x + w).
+  cv::Mat2f g_at;
+  cv::remap(g, g_at, plus_grid(w), cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+  cv::Mat1b inner;
+  cv::erode(S.T.shape.mask, inner, cv::Mat(), cv::Point(-1, -1), 8);
+  double err = 0, before = 0;
+  int n = 0;
+  for (int y = 0; y < size.height; ++y)
+    for (int x = 0; x < size.width; ++x)
+      if (inner(y, x) && cv::norm(g(y, x)) > 0.5)  // where the face moves
+        err += cv::norm(w(y, x) + g_at(y, x)), before += cv::norm(g(y, x)), ++n;
+  INFO("mean error " << err / n << " px of a mean motion of " << before / n << " px over " << n
+       << " px");
+  CHECK(n > 1500);
+  CHECK(err / n < 0.5);
+  CHECK(before / n > 1.0);
+}
+
+TEST_CASE("driver flow: a change of light alone gives near-zero flow", "[driver_flow]") {
+  SyntheticDriver S;
+  DriverFlow flow(S.model, DriverFlowParams::from_config(S.T.config));
+  const cv::Size size = S.T.grid.size();
+  cv::Mat1b inner;
+  cv::erode(S.T.shape.mask, inner, cv::Mat(), cv::Point(-1, -1), 8);
+  for (const cv::Vec3f& light : {cv::Vec3f(-0.6f, 0.2f, 1.f), cv::Vec3f(0.5f, -0.5f, 1.f)}) {
+    const cv::Mat1f frontal = S.lit(cv::normalize(light), 0.2f);
+    // The rank-4 relighting reproduces this light but for its attached shadows
+    // (max(0, l.n) is outside the linear model): ~2-3 % of the image...
+    const cv::Mat1f relit = relight(frontal, S.T.shape.mask, S.model);
+    const double rel = cv::norm(relit, frontal, cv::NORM_L2, inner) / cv::norm(frontal, cv::NORM_L2, inner);
+    INFO("relit relative error " << rel);
+    CHECK(rel < 0.03);
+    // ...so the flow sees no motion.
+    const cv::Mat2f w = flow.flow(frontal, S.T.shape.mask, cv::Mat2f::zeros(size));
+    double mean = 0;
+    int n = 0;
+    for (int y = 0; y < size.height; ++y)
+      for (int x = 0; x < size.width; ++x)
+        if (inner(y, x)) mean += cv::norm(w(y, x)), ++n;
+    INFO("light " << light << ": mean flow " << mean / n << " px");
+    CHECK(mean / n < 0.1);
+  }
+}
+
+TEST_CASE("driver flow: a grid flow lifts onto the mean mesh", "[driver_flow]") {
+  test::TemplateFixture T;
+  cv::Mat2f f(T.grid.size(), cv::Vec2f(0, 0));
+  f(150, 97) = {2.f, -3.f};
+  const cv::Mat3f d = lift_flow(f, T.shape.depth, T.grid);
+  const float s = static_cast<float>(T.grid.px_per_cm);
+  CHECK(d(150, 97)[0] == Approx(2.f / s));
+  CHECK(d(150, 97)[1] == Approx(3.f / s));  // rows grow downwards, y upwards
+  CHECK(d(150, 97)[2] == Approx(sample_depth(T.shape.depth, {99, 147}) - T.shape.depth(150, 97)));
+  CHECK(cv::norm(d(100, 50)) == 0);
+}
