@@ -271,6 +271,8 @@ void evaluate(const EvalOptions& o) {
   for (const auto& r : o.requirements) reqs.push_back(eval::parse_requirement(r));
   const Config cfg = o.config.load();
   const eval::EvalParams params = eval::EvalParams::from_config(cfg);
+  // An empty report has every key: a misspelt requirement fails now, not after the work.
+  eval::failed_requirements(eval::make_report({}, {}, params), reqs);
   const eval::IdentityParams id_params = eval::IdentityParams::from_config(cfg);
   const double detail_sigma = cfg.real("eval.detail_sigma", 0.3, 20);
   const int driver_class_frames =

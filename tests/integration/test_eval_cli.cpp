@@ -1,0 +1,145 @@
+// persona eval as scripts use it, on a passthrough run of the AOC clip: exit status, the
+// stable JSON keys, plots, --require pass and fail (exit 3 naming the figure), bad input.
+#include <catch2/catch.hpp>
+
+#include <filesystem>
+#include <fstream>
+#include <string>
+
+#include <unistd.h>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+
+#include "run_command.hpp"
+
+using namespace persona::test;
+using Catch::Matchers::Contains;
+namespace fs = std::filesystem;
+
+namespace {
+
+const fs::path kSamples = PERSONA_SAMPLES_DIR;
+const fs::path kModels = PERSONA_TEST_MODELS_DIR;
+
+fs::path fresh_dir(const std::string& name) {
+  const fs::path d =
+      fs::temp_directory_path() / ("persona_eval_" + name + "_" + std::to_string(::getpid()));
+  fs::remove_all(d);
+  fs::create_directories(d);
+  return d;
+}
+
+std::string q(const fs::path& p) {
+  std::string s = "'";  // appended, not "'" + ...: g++ 12 warns (-Wrestrict) falsely on that
+  s += p.string();
+  return s += "'";
+}
+
+nlohmann::json read_json(const fs::path& p) {
+  std::ifstream f(p);
+  return nlohmann::json::parse(f);
+}
+
+const nlohmann::json& at(const nlohmann::json& j, const std::string& dotted) {
+  const nlohmann::json* n = &j;
+  for (size_t s = 0, d; s != std::string::npos; s = d == std::string::npos ? d : d + 1) {
+    d = dotted.find('.', s);
+    n = &n->at(dotted.substr(s, d - s));
+  }
+  return *n;
+}
+
+}  // namespace
+
+TEST_CASE("persona eval: a passthrough run of aoc.mp4 measured, --require fails with exit 3",
+          "[integration][eval]") {
+  const fs::path dir = fresh_dir("pass");
+  const fs::path aoc = kSamples / "aoc/aoc.mp4", out = dir / "out.mp4";
+  REQUIRE(run_command(
+              persona_cmd("run -i " + q(aoc) + " -o " + q(out) + " --stats " + q(dir / "run.json")))
+              .exit_code == 0);
+  const auto r = run_command(persona_cmd(
+      "eval --driver " + q(aoc) + " --output " + q(out) + " --puppet " +
+      q(kModels / "obama.persona") + " --stats " + q(dir / "run.json") + " --json " +
+      q(dir / "eval.json") + " --plots " + q(dir / "plots") +
+      " --require 'expression.mouth_corr>=0.9' --require 'identity.puppet_share>=0.9'"));
+  INFO(r.output);
+  // The output is AOC herself, not the Obama puppet: that requirement fails, by name and value.
+  CHECK(r.exit_code == 3);
+  CHECK_THAT(r.output, Contains("requirement identity.puppet_share>=0.9 failed: measured 0"));
+  CHECK_THAT(r.output, !Contains("mouth_corr>=0.9 failed"));
+  CHECK_THAT(r.output, !Contains("persona:"));  // a verdict, not an error
+  CHECK_THAT(r.output, Contains("mouth opening correlation"));
+
+  const auto j = read_json(dir / "eval.json");
+  for (const char* key :
+       {"frames", "expression.mouth_corr", "expression.eye_corr", "expression.residual",
+        "pose.median_deg", "pose.p95_deg", "identity.puppet_share", "stability.ratio",
+        "stability.flicker", "self_reenactment.psnr", "self_reenactment.ssim",
+        "self_reenactment.baseline_psnr", "self_reenactment.baseline_ssim", "coverage.tracked",
+        "coverage.fallback", "coverage.dropped"}) {
+    INFO(key);
+    CHECK_NOTHROW(at(j, key));
+  }
+  // Passthrough re-encodes the frames, so the figures are near, not at, their ideal.
+  CHECK(at(j, "frames") == 200);
+  CHECK(at(j, "expression.mouth_corr").get<double>() > 0.9);
+  CHECK(at(j, "expression.eye_corr").get<double>() > 0.9);
+  CHECK(at(j, "expression.residual").get<double>() < 0.02);
+  CHECK(at(j, "pose.median_deg").get<double>() < 2);
+  CHECK(at(j, "stability.ratio").get<double>() == Approx(1).margin(0.1));
+  CHECK(at(j, "stability.flicker").get<double>() == Approx(1).margin(0.2));
+  CHECK(at(j, "identity.puppet_share").get<double>() < 0.05);
+  CHECK(at(j, "self_reenactment.psnr").is_null());  // no --reference
+  CHECK(at(j, "coverage.tracked").get<int>() >= 190);
+  CHECK(at(j, "coverage.fallback") == 0);
+  CHECK(at(j, "coverage.dropped") == 0);
+  CHECK(j["per_frame"].size() == 200);
+  for (const char* png : {"expression.png", "pose.png", "latency.png", "contact_sheet.png"}) {
+    INFO(png);
+    CHECK(!cv::imread((dir / "plots" / png).string()).empty());
+  }
+  fs::remove_all(dir);
+}
+
+TEST_CASE("persona eval: self-reenactment of a clip against itself, requirements that pass",
+          "[integration][eval]") {
+  const fs::path dir = fresh_dir("self");
+  const fs::path clip = dir / "aoc40.mp4";
+  REQUIRE(run_command("ffmpeg -v error -y -i " + q(kSamples / "aoc/aoc.mp4") +
+                      " -frames:v 40 -an " + q(clip))
+              .exit_code == 0);
+  const auto r = run_command(
+      persona_cmd("eval --driver " + q(clip) + " --output " + q(clip) + " --reference " + q(clip) +
+                  " --puppet " + q(kModels / "aoc.persona") + " --json " + q(dir / "eval.json") +
+                  " --require 'self_reenactment.psnr>=100' --require 'self_reenactment.ssim>=0.999'"
+                  " --require 'pose.p95_deg<=0.001'"));
+  INFO(r.output);
+  CHECK(r.exit_code == 0);
+  const auto j = read_json(dir / "eval.json");
+  CHECK(at(j, "self_reenactment.psnr") == "inf");
+  CHECK(at(j, "self_reenactment.ssim").get<double>() == Approx(1).epsilon(1e-6));
+  CHECK(at(j, "self_reenactment.frames") == 40);
+  // Baseline 1 (her one average texture, warped) is measured in the same run, and is worse.
+  CHECK(at(j, "self_reenactment.baseline_psnr").get<double>() < 35);
+  CHECK(at(j, "self_reenactment.baseline_ssim").get<double>() < 0.95);
+  CHECK(at(j, "expression.mouth_corr").get<double>() == Approx(1));
+  CHECK(at(j, "stability.ratio").get<double>() == Approx(1));
+  CHECK_THAT(r.output, Contains("PSNR in the face                          inf dB"));
+  fs::remove_all(dir);
+}
+
+TEST_CASE("persona eval: bad input is refused with one line, before any work",
+          "[integration][eval]") {
+  const fs::path aoc = kSamples / "aoc/aoc.mp4", puppet = kModels / "aoc.persona";
+  const std::string base = "eval --driver " + q(aoc) + " --puppet " + q(puppet);
+  auto r = run_command(persona_cmd(base + " --output " + q(aoc) + " --require 'frames>200'"));
+  CHECK(r.exit_code == 1);
+  CHECK_THAT(r.output, Contains("--require frames>200: expected KEY>=VALUE or KEY<=VALUE"));
+  r = run_command(persona_cmd(base + " --output " + q(aoc) + " --require 'pose.median<=2'"));
+  CHECK(r.exit_code == 1);
+  CHECK_THAT(r.output, Contains("the report has no figure 'pose.median'"));
+  r = run_command(persona_cmd(base + " --output /nonexistent/out.mp4"));
+  CHECK(r.exit_code == 1);
+  CHECK_THAT(r.output, Contains("/nonexistent/out.mp4"));
+}
