@@ -315,8 +315,8 @@ void evaluate(const EvalOptions& o) {
       double t = 0;
       driver_left = driver.read(d, &t);
       output_left = output.read(out);
+      counts.driver_frames += driver_left, counts.output_frames += output_left;
       if (!driver_left || !output_left) break;
-      counts.driver_frames++, counts.output_frames++;
       if (reference_left && (reference_left = reference->read(ref))) counts.reference_frames++;
       chunk.push_back({d, out, ref});
       pts.push_back(t);

@@ -143,3 +143,24 @@ TEST_CASE("persona eval: bad input is refused with one line, before any work",
   CHECK(r.exit_code == 1);
   CHECK_THAT(r.output, Contains("/nonexistent/out.mp4"));
 }
+
+TEST_CASE("persona eval: an output that is the puppet's own footage is seen as the puppet",
+          "[integration][eval]") {
+  // No --driver-model: the driver's class is made of driver frames, observed as the output
+  // is; the puppet's of its model photos. Real Obama footage must land on the puppet side
+  // (some of its frames are in the model; test_eval_identity holds frames back).
+  const fs::path dir = fresh_dir("swap");
+  const auto r = run_command(
+      persona_cmd("eval --driver " + q(kSamples / "aoc/aoc.mp4") + " --output " +
+                  q(kSamples / "obama/clip12.mp4") + " --puppet " + q(kModels / "obama.persona") +
+                  " --json " + q(dir / "eval.json") + " --require 'identity.puppet_share>=0.95'"));
+  INFO(r.output);
+  CHECK(r.exit_code == 0);
+  const auto j = read_json(dir / "eval.json");
+  CHECK(at(j, "identity.margin_median").get<double>() > 0);
+  // The videos differ in length: the shorter one is compared, the rest counted and flagged.
+  CHECK(at(j, "frames") == 61);
+  CHECK(at(j, "coverage.dropped") == 139);
+  CHECK_THAT(j["flags"].dump(), Contains("the driver has 200 frames and the output 61"));
+  fs::remove_all(dir);
+}
