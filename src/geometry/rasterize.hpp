@@ -1,11 +1,140 @@
-// Orthographic z-buffered rasterization of a triangle mesh into a depth map.
+// Triangle scan conversion: vertices snapped to 1/256 pixel, integer edge functions and the
+// top-left fill rule, so triangles sharing an edge cover each pixel centre exactly once. The
+// orthographic depth rasterizer below and the perspective renderer (render/rasterizer.hpp)
+// both use it.
 #pragma once
 
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdint>
 #include <vector>
 
 #include <opencv2/core.hpp>
 
 namespace persona {
+
+/// A point in fixed-point pixel coordinates (1/256 pixel); pixel centres are at integers.
+struct SnappedPoint {
+  std::int32_t x = 0, y = 0;
+};
+
+/// Rasterizing beyond this many pixels from the origin could overflow the edge functions.
+inline constexpr float kGuardBand = 1 << 20;
+inline constexpr int kSubpixel = 256;
+
+/// Rounds to the sub-pixel grid; the same input always gives the same point, which is what
+/// makes shared edges watertight. Points must lie within the guard band.
+inline SnappedPoint snap(cv::Point2f p) {
+  const auto round = [](float v) {
+    return static_cast<std::int32_t>(v * kSubpixel + (v >= 0 ? 0.5f : -0.5f));
+  };
+  return {round(p.x), round(p.y)};
+}
+inline bool in_guard_band(cv::Point2f p) {
+  return std::abs(p.x) < kGuardBand && std::abs(p.y) < kGuardBand;
+}
+
+/// One triangle set up for scan conversion (either winding).
+class ScreenTriangle {
+ public:
+  /// False for a triangle of zero area on the sub-pixel grid (it covers nothing).
+  bool set(SnappedPoint a, SnappedPoint b, SnappedPoint c) {
+    v_ = {a, b, c};
+    area_ = edge(a, b, c);
+    if (area_ == 0) return false;
+    // Scan with positive area; the visitor still gets weights in the caller's vertex order.
+    flipped_ = area_ < 0;
+    if (flipped_) std::swap(v_[1], v_[2]), area_ = -area_;
+    for (int i = 0; i < 3; ++i) {
+      const SnappedPoint p = v_[(i + 1) % 3], q = v_[(i + 2) % 3];
+      dx_[i] = std::int64_t{q.x} - p.x;
+      dy_[i] = std::int64_t{q.y} - p.y;
+      // Top-left rule: with y down and positive area, top edges run +x and left edges -y;
+      // a centre exactly on any other edge belongs to the neighbour across it.
+      bias_[i] = (dy_[i] < 0 || (dy_[i] == 0 && dx_[i] > 0)) ? 0 : -1;
+    }
+    return true;
+  }
+
+  /// Twice the signed area in the caller's vertex order, pixels^2; negative is clockwise
+  /// in maths terms with y up, i.e. counter-clockwise as seen on screen.
+  double signed_area() const {
+    return (flipped_ ? -1.0 : 1.0) * static_cast<double>(area_) / (kSubpixel * kSubpixel);
+  }
+
+  /// The pixels whose centres may be covered, clipped to `clip` (may be empty).
+  cv::Rect pixel_bounds(cv::Rect clip, int margin_subpixels = 0) const {
+    const auto [x0, x1] = std::minmax({v_[0].x, v_[1].x, v_[2].x});
+    const auto [y0, y1] = std::minmax({v_[0].y, v_[1].y, v_[2].y});
+    const auto ceil_px = [](std::int32_t v) { return (v + kSubpixel - 1) >> 8; };
+    const auto floor_px = [](std::int32_t v) { return v >> 8; };
+    const cv::Rect r(
+        cv::Point(ceil_px(x0 - margin_subpixels), ceil_px(y0 - margin_subpixels)),
+        cv::Point(floor_px(x1 + margin_subpixels) + 1, floor_px(y1 + margin_subpixels) + 1));
+    return r & clip;
+  }
+
+  /// Calls visit(x, y, w0, w1, w2) for every covered pixel centre inside `clip`, with the
+  /// screen-space barycentric weights of the vertices in the order given to set().
+  template <class Visit>
+  void for_each_pixel(cv::Rect clip, Visit&& visit) const {
+    const cv::Rect r = pixel_bounds(clip);
+    if (r.empty()) return;
+    std::int64_t row[3];
+    for (int i = 0; i < 3; ++i)
+      row[i] = at(i, std::int64_t{r.x} * kSubpixel, std::int64_t{r.y} * kSubpixel);
+    const float inv_area = 1.f / static_cast<float>(area_);
+    const int b = flipped_ ? 2 : 1, c = flipped_ ? 1 : 2;
+    for (int y = r.y; y < r.br().y; ++y) {
+      std::int64_t e0 = row[0], e1 = row[1], e2 = row[2];
+      for (int x = r.x; x < r.br().x; ++x) {
+        if (((e0 + bias_[0]) | (e1 + bias_[1]) | (e2 + bias_[2])) >= 0) {
+          const float w[3] = {e0 * inv_area, e1 * inv_area, e2 * inv_area};
+          visit(x, y, w[0], w[b], w[c]);
+        }
+        e0 -= dy_[0] * kSubpixel, e1 -= dy_[1] * kSubpixel, e2 -= dy_[2] * kSubpixel;
+      }
+      for (int i = 0; i < 3; ++i) row[i] += dx_[i] * kSubpixel;
+    }
+  }
+
+  /// Which of 16 sub-samples of pixel (x, y) the triangle covers. They form a rank-1 lattice
+  /// (sample i at ((i + 0.5) / 16, ((7 i mod 16) + 0.5) / 16) in the pixel square), so
+  /// every row and column of a 16 x 16 sub-grid holds one: near-horizontal and near-vertical
+  /// edges get 16 coverage levels, not the 4 of a 4 x 4 grid.
+  std::uint16_t sample_mask(int x, int y) const {
+    std::int64_t e[3];
+    for (int i = 0; i < 3; ++i)
+      e[i] = at(i, std::int64_t{x} * kSubpixel, std::int64_t{y} * kSubpixel);
+    std::uint16_t mask = 0;
+    for (int s = 0; s < 16; ++s) {
+      const int ox = 16 * s - kSampleReach, oy = 16 * (7 * s % 16) - kSampleReach;
+      bool in = true;
+      for (int i = 0; i < 3; ++i) in &= e[i] + dx_[i] * oy - dy_[i] * ox + bias_[i] >= 0;
+      mask |= static_cast<std::uint16_t>(in) << s;
+    }
+    return mask;
+  }
+
+  /// Sub-sample offsets reach this far from a pixel centre, in 1/256 pixel.
+  static constexpr int kSampleReach = 120;
+
+ private:
+  static std::int64_t edge(SnappedPoint p, SnappedPoint q, SnappedPoint s) {
+    return (std::int64_t{q.x} - p.x) * (std::int64_t{s.y} - p.y) -
+           (std::int64_t{q.y} - p.y) * (std::int64_t{s.x} - p.x);
+  }
+  // Edge function of edge i (opposite vertex i) at a fixed-point position.
+  std::int64_t at(int i, std::int64_t x, std::int64_t y) const {
+    const SnappedPoint p = v_[(i + 1) % 3];
+    return dx_[i] * (y - p.y) - dy_[i] * (x - p.x);
+  }
+
+  std::array<SnappedPoint, 3> v_;
+  std::int64_t area_ = 0, dx_[3] = {}, dy_[3] = {}, bias_[3] = {};
+  bool flipped_ = false;
+};
 
 /// Rasterizes triangles whose vertices are given as (column, row, depth) into `depth`,
 /// keeping the largest depth per pixel (nearest to a viewer at +z). Pixels no triangle

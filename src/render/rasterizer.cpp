@@ -1,0 +1,233 @@
+#include "render/rasterizer.hpp"
+
+#include <algorithm>
+#include <bit>
+#include <cmath>
+#include <stdexcept>
+
+#include <opencv2/core/utility.hpp>
+#include <opencv2/imgproc.hpp>
+
+namespace persona {
+
+namespace {
+
+// Rows per band of the parallel passes: every band walks all triangles, so few bands (a couple
+// per thread) keep that walk cheap while still splitting the pixel work.
+constexpr int kMinBandRows = 32;
+
+template <class Body>
+void for_each_band(cv::Rect bounds, Body&& body) {
+  if (bounds.empty()) return;
+  const int bands = std::clamp(bounds.height / kMinBandRows, 1, 2 * cv::getNumThreads());
+  cv::parallel_for_(
+      cv::Range(0, bands),
+      [&](const cv::Range& r) {
+        for (int b = r.start; b < r.end; ++b) {
+          const int y0 = bounds.y + bounds.height * b / bands;
+          const int y1 = bounds.y + bounds.height * (b + 1) / bands;
+          body(cv::Rect(bounds.x, y0, bounds.width, y1 - y0));
+        }
+      },
+      bands);
+}
+
+// Whether the triangle's snapped extent in y can reach the rows of `band` (with a margin in
+// 1/256 pixel), before paying for its setup.
+bool reaches_rows(SnappedPoint a, SnappedPoint b, SnappedPoint c, cv::Rect band, int margin) {
+  const auto [lo, hi] = std::minmax({a.y, b.y, c.y});
+  return hi + margin >= band.y * kSubpixel && lo - margin <= (band.br().y - 1) * kSubpixel;
+}
+
+template <class T>
+cv::Vec3f bilinear(const cv::Mat_<T>& image, float u, float v) {
+  u = std::clamp(u, 0.f, static_cast<float>(image.cols - 1));
+  v = std::clamp(v, 0.f, static_cast<float>(image.rows - 1));
+  const int x = std::min(static_cast<int>(u), image.cols - 2);
+  const int y = std::min(static_cast<int>(v), image.rows - 2);
+  const float fx = u - x, fy = v - y;
+  const T* r0 = image[y] + x;
+  const T* r1 = image[y + 1] + x;
+  const cv::Vec3f top = cv::Vec3f(r0[0]) * (1 - fx) + cv::Vec3f(r0[1]) * fx;
+  const cv::Vec3f bottom = cv::Vec3f(r1[0]) * (1 - fx) + cv::Vec3f(r1[1]) * fx;
+  return top * (1 - fy) + bottom * fy;
+}
+
+}  // namespace
+
+void Rasterizer::begin(const std::vector<cv::Point3f>& vertices,
+                       const std::vector<cv::Vec3i>& triangles, const Pose& pose,
+                       const Camera& camera, cv::Size size, int type,
+                       const RasterOptions& options) {
+  if (size.width <= 0 || size.height <= 0) throw std::invalid_argument("render: empty target size");
+  const int n = static_cast<int>(vertices.size());
+  for (const auto& t : triangles)
+    if (std::min({t[0], t[1], t[2]}) < 0 || std::max({t[0], t[1], t[2]}) >= n)
+      throw std::invalid_argument("render: triangle vertex index out of range");
+  if (!(options.near > 0)) throw std::invalid_argument("render: near plane must be positive");
+  options_ = options;
+
+  // Only the previous frame's bounds can be dirty.
+  if (colour_.size() != size || colour_.type() != type) {
+    colour_ = cv::Mat::zeros(size, type);
+    coverage_ = cv::Mat1f::zeros(size);
+    inv_depth_ = cv::Mat1f::zeros(size);
+    samples_ = cv::Mat_<std::uint16_t>::zeros(size);
+    hit_.create(size), edge_.create(size), dilated_.create(size);
+  } else if (!bounds_.empty()) {
+    colour_(bounds_).setTo(0), coverage_(bounds_).setTo(0), inv_depth_(bounds_).setTo(0);
+  }
+
+  projected_.resize(vertices.size());
+  const cv::Matx33f R = pose.R;
+  const cv::Vec3f t = pose.t;
+  const float f = static_cast<float>(camera.focal), near = static_cast<float>(options.near);
+  const cv::Point2f c = camera.centre;
+  cv::parallel_for_(cv::Range(0, n), [&](const cv::Range& r) {
+    for (int i = r.start; i < r.end; ++i) {
+      const cv::Vec3f X = R * cv::Vec3f(vertices[i].x, vertices[i].y, vertices[i].z) + t;
+      Projected& p = projected_[i];
+      p.inv_z = 0;
+      if (!(X[2] >= near)) continue;
+      const float iz = 1 / X[2];
+      const cv::Point2f s(c.x + f * X[0] * iz, c.y + f * X[1] * iz);
+      if (!in_guard_band(s)) continue;
+      p = {snap(s), iz};
+    }
+  });
+
+  // Every pixel a triangle or its sub-samples can reach, plus the one-pixel ring the
+  // coverage pass looks at.
+  int x0 = INT32_MAX, y0 = INT32_MAX, x1 = INT32_MIN, y1 = INT32_MIN;
+  for (const auto& p : projected_)
+    if (p.inv_z > 0)
+      x0 = std::min(x0, p.p.x), x1 = std::max(x1, p.p.x), y0 = std::min(y0, p.p.y),
+      y1 = std::max(y1, p.p.y);
+  bounds_ = x0 > x1 ? cv::Rect()
+                    : cv::Rect(cv::Point((x0 >> 8) - 1, (y0 >> 8) - 1),
+                               cv::Point((x1 >> 8) + 3, (y1 >> 8) + 3)) &
+                          cv::Rect(cv::Point(), size);
+}
+
+bool Rasterizer::setup(const cv::Vec3i& t, ScreenTriangle& tri) const {
+  const Projected &a = projected_[t[0]], &b = projected_[t[1]], &c = projected_[t[2]];
+  if (a.inv_z == 0 || b.inv_z == 0 || c.inv_z == 0) return false;
+  if (!tri.set(a.p, b.p, c.p)) return false;
+  // The model's counter-clockwise (seen from +z) turns negative in y-down pixels.
+  return !options_.cull_back_faces || tri.signed_area() < 0;
+}
+
+template <class Pixel, class Shade>
+void Rasterizer::draw(const std::vector<cv::Vec3i>& triangles, Shade&& shade) {
+  for_each_band(bounds_, [&](cv::Rect band) {
+    ScreenTriangle tri;
+    for (size_t i = 0; i < triangles.size(); ++i) {
+      const cv::Vec3i& t = triangles[i];
+      if (!reaches_rows(projected_[t[0]].p, projected_[t[1]].p, projected_[t[2]].p, band, 0) ||
+          !setup(t, tri))
+        continue;
+      const float z0 = projected_[t[0]].inv_z, z1 = projected_[t[1]].inv_z,
+                  z2 = projected_[t[2]].inv_z;
+      tri.for_each_pixel(band, [&](int x, int y, float w0, float w1, float w2) {
+        const float iz = w0 * z0 + w1 * z1 + w2 * z2;
+        float& d = inv_depth_(y, x);
+        if (iz <= d) return;
+        d = iz;
+        // Attributes are linear in screen space only after division by z.
+        const float s = 1 / iz;
+        colour_.at<Pixel>(y, x) = shade(t, w0 * z0 * s, w1 * z1 * s, w2 * z2 * s);
+      });
+    }
+  });
+  resolve_coverage<Pixel>(triangles);
+}
+
+template <class Pixel>
+void Rasterizer::resolve_coverage(const std::vector<cv::Vec3i>& triangles) {
+  if (bounds_.empty()) return;
+  cv::Mat1b hit = hit_(bounds_), edge = edge_(bounds_), dilated = dilated_(bounds_);
+  cv::Mat1f coverage = coverage_(bounds_);
+  cv::compare(inv_depth_(bounds_), 0, hit, cv::CMP_GT);
+  hit.convertTo(coverage, CV_32F, 1 / 255.0);
+  // Partly covered pixels can only be where the centre-sampled mask changes.
+  constexpr int kIsolated = cv::BORDER_CONSTANT | cv::BORDER_ISOLATED;
+  cv::dilate(hit, dilated, cv::Mat(), {-1, -1}, 1, kIsolated);
+  cv::erode(hit, edge, cv::Mat(), {-1, -1}, 1, kIsolated);
+  cv::compare(dilated, edge, edge, cv::CMP_NE);
+
+  for_each_band(bounds_, [&](cv::Rect band) {
+    ScreenTriangle tri;
+    for (const auto& t : triangles) {
+      if (!reaches_rows(projected_[t[0]].p, projected_[t[1]].p, projected_[t[2]].p, band,
+                        ScreenTriangle::kSampleReach) ||
+          !setup(t, tri))
+        continue;
+      const cv::Rect r = tri.pixel_bounds(band, ScreenTriangle::kSampleReach);
+      for (int y = r.y; y < r.br().y; ++y)
+        for (int x = r.x; x < r.br().x; ++x)
+          if (edge_(y, x)) samples_(y, x) |= tri.sample_mask(x, y);
+    }
+  });
+
+  const cv::Rect image(cv::Point(), colour_.size());
+  for (int y = bounds_.y; y < bounds_.br().y; ++y)
+    for (int x = bounds_.x; x < bounds_.br().x; ++x) {
+      if (!edge_(y, x)) continue;
+      const int n = std::popcount(samples_(y, x));
+      samples_(y, x) = 0;
+      coverage_(y, x) = n / 16.f;
+      if (hit_(y, x) || n == 0) continue;
+      cv::Vec3f sum = 0;
+      int count = 0;
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx)
+          if (image.contains({x + dx, y + dy}) && hit_(y + dy, x + dx))
+            sum += cv::Vec3f(colour_.at<Pixel>(y + dy, x + dx)), ++count;
+      if (count) colour_.at<Pixel>(y, x) = Pixel(sum / count);
+    }
+}
+
+void Rasterizer::render(const std::vector<cv::Point3f>& vertices,
+                        const std::vector<cv::Vec3i>& triangles, const std::vector<cv::Point2f>& uv,
+                        const cv::Mat& texture, const Pose& pose, const Camera& camera,
+                        cv::Size size, const RasterOptions& options) {
+  if (uv.size() != vertices.size())
+    throw std::invalid_argument("render: one texture coordinate per vertex needed");
+  if (texture.type() != CV_8UC3 && texture.type() != CV_32FC3)
+    throw std::invalid_argument("render: texture must be CV_8UC3 or CV_32FC3");
+  if (texture.cols < 2 || texture.rows < 2)
+    throw std::invalid_argument("render: texture smaller than 2x2");
+  begin(vertices, triangles, pose, camera, size, texture.type(), options);
+  const auto textured = [&]<class T>(const cv::Mat_<T>& tex) {
+    draw<T>(triangles, [&](const cv::Vec3i& t, float b0, float b1, float b2) {
+      const cv::Point2f p = b0 * uv[t[0]] + b1 * uv[t[1]] + b2 * uv[t[2]];
+      return T(bilinear(tex, p.x, p.y));
+    });
+  };
+  if (texture.type() == CV_8UC3)
+    textured(cv::Mat3b(texture));
+  else
+    textured(cv::Mat3f(texture));
+}
+
+void Rasterizer::render_shaded(const std::vector<cv::Point3f>& vertices,
+                               const std::vector<cv::Vec3i>& triangles,
+                               const std::vector<cv::Point3f>& normals, const Light& light,
+                               const Pose& pose, const Camera& camera, cv::Size size,
+                               const RasterOptions& options) {
+  if (normals.size() != vertices.size())
+    throw std::invalid_argument("render: one normal per vertex needed");
+  begin(vertices, triangles, pose, camera, size, CV_8UC3, options);
+  normals_.resize(normals.size());
+  const cv::Matx33f R = pose.R;
+  for (size_t i = 0; i < normals.size(); ++i)
+    normals_[i] = R * cv::Vec3f(normals[i].x, normals[i].y, normals[i].z);
+  draw<cv::Vec3b>(triangles, [&](const cv::Vec3i& t, float b0, float b1, float b2) {
+    const cv::Vec3f n = b0 * normals_[t[0]] + b1 * normals_[t[1]] + b2 * normals_[t[2]];
+    const float lambert =
+        std::max(0.f, n.dot(light.towards_light)) / std::max(1e-6f, std::sqrt(n.dot(n)));
+    return cv::Vec3b(light.albedo * (light.ambient + light.diffuse * lambert));
+  });
+}
+
+}  // namespace persona
