@@ -27,6 +27,8 @@ struct FrameRecord {
   std::vector<cv::Point2f> landmarks;  // track: the driver's 68 landmarks; empty: no face
   std::optional<Pose> pose;            // pose: the driver's head in the camera
   Camera camera;                       // pose: the camera assumed for the frame
+  cv::Mat3f driver_delta;              // driver_flow: 3-D translation field on the driver mesh (cm)
+  cv::Mat3f puppet_displacement;       // transfer: displacement of the puppet's mean mesh (cm)
 };
 
 using RecordPtr = std::shared_ptr<FrameRecord>;

@@ -12,8 +12,8 @@ namespace persona {
 
 DriverFlowParams DriverFlowParams::from_config(const Config& cfg) {
   DriverFlowParams p;
-  p.alpha = cfg.real("collection_flow.alpha", 0.0, 1000.0);
-  p.max_flow_px = cfg.real("collection_flow.max_flow_px", 0.0, 100.0);
+  p.alpha = cfg.real("driver_flow.alpha", 0.0, 1000.0);
+  p.max_refinement_px = cfg.real("driver_flow.max_refinement_px", 0.0, 100.0);
   p.tps_lambda = cfg.real("tps.lambda", 0.0, 1e9);
   p.frontalize = FrontalizeParams::from_config(cfg);
   return p;
@@ -80,7 +80,7 @@ cv::Mat2f DriverFlow::flow(const cv::Mat1f& frontal, const cv::Mat1b& visible, c
   cv::Mat2f f = init.clone();
   dis_->calc(from, to, f);
   // Where the frame did not see the face, only the fiducials know: keep the initial flow.
-  const float cap = static_cast<float>(params_.max_flow_px);
+  const float cap = static_cast<float>(params_.max_refinement_px);
   for (int y = 0; y < f.rows; ++y)
     for (int x = 0; x < f.cols; ++x) {
       cv::Vec2f d = visible(y, x) ? f(y, x) - init(y, x) : cv::Vec2f(0, 0);

@@ -17,7 +17,7 @@ namespace persona {
 
 struct DriverFlowParams {
   double alpha = 20;        ///< smoothness of DIS's variational refinement
-  double max_flow_px = 12;  ///< flows larger than this (grid px) are clamped
+  double max_refinement_px = 1;  ///< how far the dense flow may depart from the fiducials' TPS
   double tps_lambda = 10;   ///< the initialising TPS (paper eq. 1)
   FrontalizeParams frontalize;
 

@@ -4,7 +4,10 @@
 
 #include <opencv2/imgproc.hpp>
 
+#include "face/landmarks.hpp"
 #include "flow/driver_flow.hpp"
+#include "math/tps.hpp"
+#include "transfer/correspondence.hpp"
 #include "synthetic_face.hpp"
 
 using namespace persona;
@@ -78,26 +81,51 @@ TEST_CASE("driver flow: a frontalized face warped by a known smooth field is rec
   SyntheticDriver S;
   DriverFlow flow(S.model, DriverFlowParams::from_config(S.T.config));
   const cv::Mat1f lit = S.lit(cv::normalize(cv::Vec3f(0.3f, 0.4f, 1.f)), 0.25f);
-  // The frame: an expression moving the mouth region down and aside by up to 3 px.
+  // The frame: an expression moving the mouth region down and aside by up to 3 px (the
+  // fiducials see it), and a cheek bulging by 0.9 px where no fiducial is (only the dense
+  // flow can see that).
   const cv::Size size = S.T.grid.size();
-  const cv::Mat2f g = smooth_warp(size, S.T.frontal.landmarks[62], {1.5f, 3.f}, 20.f);
+  const cv::Point2f cheek(S.T.grid.origin_u + 4.5 * S.T.grid.px_per_cm, S.T.frontal.landmarks[30].y);
+  const cv::Mat2f g = smooth_warp(size, S.T.frontal.landmarks[62], {1.5f, 3.f}, 20.f) +
+                      smooth_warp(size, cheek, {0.6f, -0.67f}, 12.f);
   cv::Mat1f frontal;
   cv::remap(lit, frontal, plus_grid(g), cv::noArray(), cv::INTER_CUBIC, cv::BORDER_REPLICATE);
   const cv::Mat1b visible = S.T.shape.mask.clone();
-  const cv::Mat2f w = flow.flow(frontal, visible, cv::Mat2f::zeros(size));
+  // The initial flow, as the pipeline makes it: the TPS from the mean fiducials to where the
+  // frame shows them (y with y + g(y) = F, by fixed-point iteration).
+  std::vector<cv::Point2f> mean, now;
+  for (int i : kFiducialIndices) {
+    const cv::Point2f F = S.T.frontal.landmarks[i];
+    cv::Point2f y = F;
+    for (int it = 0; it < 20; ++it) {
+      const cv::Vec2f gy = g(cv::Point(cvRound(y.x), cvRound(y.y)));
+      y = F - cv::Point2f(gy[0], gy[1]);
+    }
+    mean.push_back(F);
+    now.push_back(y);
+  }
+  const cv::Mat2f tps = ThinPlateSpline(mean, now, 10.0).map(size);
+  cv::Mat2f init(size);
+  for (int y = 0; y < size.height; ++y)
+    for (int x = 0; x < size.width; ++x) init(y, x) = tps(y, x) - cv::Vec2f(float(x), float(y));
+  const cv::Mat2f w = flow.flow(frontal, visible, init);
   // projection(x) ~ frontal(x + w(x)) = lit(x + w + g(x + w)): the residual w + g(x + w).
   cv::Mat2f g_at;
   cv::remap(g, g_at, plus_grid(w), cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
   cv::Mat1b inner;
   cv::erode(S.T.shape.mask, inner, cv::Mat(), cv::Point(-1, -1), 8);
-  double err = 0, before = 0;
+  double err = 0, before = 0, init_err = 0;
   int n = 0;
+  cv::Mat2f g_init;
+  cv::remap(g, g_init, plus_grid(init), cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
   for (int y = 0; y < size.height; ++y)
     for (int x = 0; x < size.width; ++x)
       if (inner(y, x) && cv::norm(g(y, x)) > 0.5)  // where the face moves
-        err += cv::norm(w(y, x) + g_at(y, x)), before += cv::norm(g(y, x)), ++n;
-  INFO("mean error " << err / n << " px of a mean motion of " << before / n << " px over " << n
-       << " px");
+        err += cv::norm(w(y, x) + g_at(y, x)), before += cv::norm(g(y, x)), ++n,
+        init_err += cv::norm(init(y, x) + g_init(y, x));
+  INFO("mean error " << err / n << " px (the fiducials' TPS alone: " << init_err / n
+       << " px) of a mean motion of " << before / n << " px over " << n << " px");
+  CHECK(err < init_err);  // the dense flow refines what the fiducials say
   CHECK(n > 1500);
   CHECK(err / n < 0.5);
   CHECK(before / n > 1.0);
@@ -139,4 +167,53 @@ TEST_CASE("driver flow: a grid flow lifts onto the mean mesh", "[driver_flow]") 
   CHECK(d(150, 97)[1] == Approx(3.f / s));  // rows grow downwards, y upwards
   CHECK(d(150, 97)[2] == Approx(sample_depth(T.shape.depth, {99, 147}) - T.shape.depth(150, 97)));
   CHECK(cv::norm(d(100, 50)) == 0);
+}
+
+TEST_CASE("correspondence: a puppet that is the driver with a wider mouth, under another light",
+          "[correspondence]") {
+  SyntheticDriver S;
+  const cv::Size size = S.T.grid.size();
+  PersonaModel driver = S.model, puppet = S.model;
+  cv::Mat1f d_avg = S.lit(cv::normalize(cv::Vec3f(0.2f, 0.3f, 1.f)), 0.3f);
+  cv::Mat1f p_lit = S.lit(cv::normalize(cv::Vec3f(-0.4f, 0.1f, 1.f)), 0.2f);
+  // The puppet's features sit 2 px further out around the mouth: puppet(x') = lit(x' + g(x')).
+  const cv::Point2f mouth = S.T.frontal.landmarks[62];
+  cv::Mat2f g(size);
+  for (int y = 0; y < size.height; ++y)
+    for (int x = 0; x < size.width; ++x) {
+      const float r2 = (x - mouth.x) * (x - mouth.x) + (y - mouth.y) * (y - mouth.y);
+      g(y, x) = cv::Vec2f(-0.1f * (x - mouth.x), 0) * std::exp(-r2 / (2 * 25.f * 25.f));
+    }
+  cv::Mat1f p_avg;
+  cv::remap(p_lit, p_avg, plus_grid(g), cv::noArray(), cv::INTER_CUBIC, cv::BORDER_REPLICATE);
+  auto to_bgr = [](const cv::Mat1f& m) {
+    cv::Mat1b b;
+    m.convertTo(b, CV_8U);
+    cv::Mat3b c;
+    cv::cvtColor(b, c, cv::COLOR_GRAY2BGR);
+    return c;
+  };
+  driver.average_dense = to_bgr(d_avg);
+  puppet.average_dense = to_bgr(p_avg);
+
+  const GridCorrespondence c = grid_correspondence(driver, puppet, {});
+  cv::Mat1b inner;
+  cv::erode(S.T.shape.mask, inner, cv::Mat(), cv::Point(-1, -1), 10);
+  double err = 0, back = 0;
+  int n = 0;
+  for (int y = 0; y < size.height; ++y)
+    for (int x = 0; x < size.width; ++x) {
+      if (!inner(y, x)) continue;
+      // The driver's point x shows in the puppet at x' with x' + g(x') = x.
+      const cv::Vec2f xp = c.driver_to_puppet(y, x);
+      const cv::Vec2f gx = g(cv::Point(cvRound(xp[0]), cvRound(xp[1])));
+      err += cv::norm(xp + gx - cv::Vec2f(float(x), float(y)));
+      // And back again.
+      const cv::Vec2f xd = c.puppet_to_driver(y, x);
+      back += cv::norm(xd - (cv::Vec2f(float(x), float(y)) + g(y, x)));
+      ++n;
+    }
+  INFO("forward error " << err / n << " px, backward " << back / n << " px");
+  CHECK(err / n < 0.5);
+  CHECK(back / n < 0.5);
 }

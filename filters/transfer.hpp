@@ -1,0 +1,26 @@
+// transfer: the driver's deformation moved onto the puppet's mean mesh with the paper's
+// magnitude adjustment and ROF denoising (DESIGN §4.5; src/transfer/). Serial: the ROF
+// solve is warm-started from the previous frame.
+#pragma once
+
+#include "filters/stage.hpp"
+#include "transfer/correspondence.hpp"
+#include "transfer/deformation_transfer.hpp"
+
+namespace persona {
+
+class TransferStage : public Stage {
+ public:
+  /// The correspondence is computed here, once for the pair.
+  TransferStage(const PersonaModel& driver, const PersonaModel& puppet, const TransferParams& params,
+                const CorrespondenceParams& correspondence);
+  std::string name() const override { return "transfer"; }
+  bool serial() const override { return true; }
+  FrameFormat configure(const FrameFormat& input) override { return input; }
+  void process(FrameRecord& frame) override;
+
+ private:
+  DeformationTransfer transfer_;
+};
+
+}  // namespace persona

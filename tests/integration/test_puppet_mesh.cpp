@@ -1,0 +1,73 @@
+// The dynamic puppet mesh end to end on the samples: the Obama model driven by the AOC clip
+// through track -> pose -> driver_flow -> transfer.
+#include <catch2/catch.hpp>
+
+#include <filesystem>
+#include <numeric>
+
+#include "face/landmarks.hpp"
+#include "filters/driver_flow.hpp"
+#include "filters/pose.hpp"
+#include "filters/track.hpp"
+#include "filters/transfer.hpp"
+#include "io/media/video_reader.hpp"
+#include "io/model_file.hpp"
+
+using namespace persona;
+
+namespace {
+
+double pearson(const std::vector<double>& a, const std::vector<double>& b) {
+  const double ma = std::accumulate(a.begin(), a.end(), 0.0) / a.size();
+  const double mb = std::accumulate(b.begin(), b.end(), 0.0) / b.size();
+  double sab = 0, saa = 0, sbb = 0;
+  for (size_t i = 0; i < a.size(); ++i)
+    sab += (a[i] - ma) * (b[i] - mb), saa += (a[i] - ma) * (a[i] - ma), sbb += (b[i] - mb) * (b[i] - mb);
+  return sab / std::sqrt(saa * sbb);
+}
+
+cv::Vec3f bilinear(const cv::Mat3f& m, cv::Point2f p) {
+  cv::Mat3f one;
+  cv::getRectSubPix(m, {1, 1}, p, one);
+  return one(0, 0);
+}
+
+}  // namespace
+
+TEST_CASE("puppet mesh: the Obama model's lips follow the AOC driver's", "[integration][puppet_mesh]") {
+  const std::filesystem::path models = PERSONA_TEST_MODELS_DIR;
+  const PersonaModel driver = io::read_model(models / "aoc.persona");
+  const PersonaModel puppet = io::read_model(models / "obama.persona");
+  const Config cfg = Config::load_default();
+
+  TrackStage track(TrackParams::from_config(cfg));
+  PoseStage pose(driver, PoseParams::from_config(cfg));
+  DriverFlowStage flow(driver, DriverFlowParams::from_config(cfg));
+  TransferStage transfer(driver, puppet, TransferParams::from_config(cfg, puppet.grid), {});
+  io::VideoReader reader(std::string(PERSONA_SAMPLES_DIR) + "/aoc/aoc.mp4");
+  const FrameFormat fmt{reader.info().width, reader.info().height, reader.info().fps};
+  for (Stage* s : std::initializer_list<Stage*>{&track, &pose, &flow, &transfer}) s->configure(fmt);
+
+  const cv::Mat3f mean = grid_surface(puppet.mean_depth, puppet.mask, puppet.grid).points;
+  const cv::Point2f up = puppet.mean_fiducials[62], down = puppet.mean_fiducials[66];
+  std::vector<double> driver_open, puppet_open;
+  FrameRecord rec;
+  for (cv::Mat img; reader.read(img); ++rec.index) {
+    rec.image = img;
+    for (Stage* s : std::initializer_list<Stage*>{&track, &pose, &flow, &transfer}) s->process(rec);
+    REQUIRE(!rec.puppet_displacement.empty());
+    const auto& l = rec.landmarks;
+    const double iod = cv::norm(l[ibug::kRightEyeOuter] - l[ibug::kLeftEyeOuter]);
+    driver_open.push_back(cv::norm(l[62] - l[66]) / iod);
+    const cv::Vec3f a = bilinear(mean, up) + bilinear(rec.puppet_displacement, up);
+    const cv::Vec3f b = bilinear(mean, down) + bilinear(rec.puppet_displacement, down);
+    puppet_open.push_back(a[1] - b[1]);  // +y is up: the upper lip above the lower
+
+  }
+  REQUIRE(driver_open.size() == 200);
+  const double r = pearson(driver_open, puppet_open);
+  const auto [lo, hi] = std::minmax_element(puppet_open.begin(), puppet_open.end());
+  INFO("inner-lip opening: driver vs puppet mesh Pearson " << r << "; puppet opening " << *lo
+       << " to " << *hi << " cm");
+  CHECK(r > 0.8);
+}
