@@ -278,20 +278,20 @@ void evaluate(const EvalOptions& o) {
   const int driver_class_frames =
       static_cast<int>(cfg.integer("eval.driver_class_frames", 2, 10000));
   const int tile_height = static_cast<int>(cfg.integer("eval.sheet_tile_height", 48, 1080));
-  Setup S(cfg);
-  const auto& stop = install_interrupt_handler();
-
-  const PersonaModel puppet = load_model(o.puppet, S.grid);
-  std::optional<PersonaModel> driver_model;
-  if (!o.driver_model.empty()) driver_model = load_model(o.driver_model, S.grid);
+  // The cheap checks first: a missing video or bad statistics fail before the models load.
   eval::RunCounts counts;
   json stats;
   if (!o.stats.empty()) read_stats(o.stats, counts, stats);
   counts.reference = !o.reference.empty();
-
   io::VideoReader driver(o.driver), output(o.output);
   std::unique_ptr<io::VideoReader> reference;
   if (counts.reference) reference = std::make_unique<io::VideoReader>(o.reference);
+
+  Setup S(cfg);
+  const auto& stop = install_interrupt_handler();
+  const PersonaModel puppet = load_model(o.puppet, S.grid);
+  std::optional<PersonaModel> driver_model;
+  if (!o.driver_model.empty()) driver_model = load_model(o.driver_model, S.grid);
   const long expected = std::max<long>(1, driver.info().frame_count);
   const long class_stride = std::max<long>(1, expected / driver_class_frames);
 

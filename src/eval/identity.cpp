@@ -1,5 +1,6 @@
 #include "eval/identity.hpp"
 
+#include <cassert>
 #include <limits>
 #include <stdexcept>
 

@@ -142,6 +142,12 @@ TEST_CASE("persona eval: bad input is refused with one line, before any work",
   r = run_command(persona_cmd(base + " --output /nonexistent/out.mp4"));
   CHECK(r.exit_code == 1);
   CHECK_THAT(r.output, Contains("/nonexistent/out.mp4"));
+  const fs::path dir = fresh_dir("bad");
+  std::ofstream(dir / "run.json") << "frames_in: 3";
+  r = run_command(persona_cmd(base + " --output " + q(aoc) + " --stats " + q(dir / "run.json")));
+  CHECK(r.exit_code == 1);
+  CHECK_THAT(r.output, Contains("run.json: not a statistics JSON file"));
+  fs::remove_all(dir);
 }
 
 TEST_CASE("persona eval: an output that is the puppet's own footage is seen as the puppet",
