@@ -1,0 +1,75 @@
+#include "filters/mesh_render.hpp"
+
+#include "transfer/deformation_transfer.hpp"
+
+namespace persona {
+
+NoFacePolicy no_face_policy(const Config& cfg) {
+  const std::string p = cfg.choice("run.no_face", {"hold", "driver", "blank"});
+  return p == "hold" ? NoFacePolicy::hold : p == "driver" ? NoFacePolicy::driver : NoFacePolicy::blank;
+}
+
+cv::Mat3f grid_point_normals(const cv::Mat3f& points) {
+  cv::Mat3f n(points.size());
+  const int W = points.cols, H = points.rows;
+  for (int v = 0; v < H; ++v)
+    for (int u = 0; u < W; ++u) {
+      const cv::Vec3f ds = points(v, std::min(u + 1, W - 1)) - points(v, std::max(u - 1, 0));
+      const cv::Vec3f dt = points(std::min(v + 1, H - 1), u) - points(std::max(v - 1, 0), u);
+      // Rows grow downwards, so dt x ds points towards +z for a frontal surface.
+      const cv::Vec3f c = dt.cross(ds);
+      const float len = static_cast<float>(cv::norm(c));
+      n(v, u) = len > 0 ? c / len : cv::Vec3f(0, 0, 1);
+    }
+  return n;
+}
+
+MeshRenderStage::MeshRenderStage(const PersonaModel& puppet, NoFacePolicy policy)
+    : puppet_(puppet), policy_(policy) {}
+
+FrameFormat MeshRenderStage::configure(const FrameFormat& input) {
+  mesh_ = grid_mesh(puppet_.mean_depth, puppet_.mask, puppet_.grid);
+  base_ = grid_surface(puppet_.mean_depth, puppet_.mask, puppet_.grid).points;
+  vertices_.resize(mesh_.vertices.size());
+  normals_.resize(mesh_.vertices.size());
+  last_.release();
+  return input;
+}
+
+void MeshRenderStage::process(FrameRecord& frame) {
+  if (!frame.pose || frame.puppet_displacement.empty()) {
+    if (policy_ == NoFacePolicy::hold && !last_.empty() && last_.size() == frame.image.size())
+      frame.image = last_.clone();
+    else if (policy_ == NoFacePolicy::blank)
+      frame.image = cv::Mat::zeros(frame.image.size(), frame.image.type());
+    return;
+  }
+  const cv::Mat3f deformed = base_ + frame.puppet_displacement;
+  const cv::Mat3f n = grid_point_normals(deformed);
+  for (size_t i = 0; i < mesh_.vertices.size(); ++i) {
+    const cv::Point p(mesh_.grid_uv[i]);
+    const cv::Vec3f& v = deformed(p);
+    const cv::Vec3f& nv = n(p);
+    vertices_[i] = {v[0], v[1], v[2]};
+    normals_[i] = {nv[0], nv[1], nv[2]};
+  }
+  raster_.render_shaded(vertices_, mesh_.triangles, normals_, Light{}, *frame.pose, frame.camera,
+                        frame.image.size());
+  // Composite by coverage inside the region the render touched.
+  const cv::Rect r = raster_.bounds() & cv::Rect(0, 0, frame.image.cols, frame.image.rows);
+  cv::Mat out = frame.image.clone();
+  const cv::Mat3b colour = raster_.colour();
+  const cv::Mat1f& cov = raster_.coverage();
+  for (int y = r.y; y < r.y + r.height; ++y)
+    for (int x = r.x; x < r.x + r.width; ++x) {
+      const float a = cov(y, x);
+      if (a <= 0) continue;
+      cv::Vec3b& o = out.at<cv::Vec3b>(y, x);
+      const cv::Vec3b c = colour(y, x);
+      for (int k = 0; k < 3; ++k) o[k] = cv::saturate_cast<uchar>(a * c[k] + (1 - a) * o[k]);
+    }
+  frame.image = out;
+  if (policy_ == NoFacePolicy::hold) last_ = out;
+}
+
+}  // namespace persona

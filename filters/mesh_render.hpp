@@ -1,0 +1,41 @@
+// mesh: the deformed puppet mesh, shaded under a simple light, rendered with the driver's
+// pose and camera over the driver's frame (issue 4's view until the textured renderer
+// lands). A frame without a face follows the no-face policy: hold the last output, show the
+// driver, or blank.
+#pragma once
+
+#include "face/grid_mesh.hpp"
+#include "filters/stage.hpp"
+#include "model/persona_model.hpp"
+#include "render/rasterizer.hpp"
+
+namespace persona {
+
+enum class NoFacePolicy { hold, driver, blank };
+
+/// [run] no_face: "hold", "driver" or "blank".
+NoFacePolicy no_face_policy(const Config& cfg);
+
+class MeshRenderStage : public Stage {
+ public:
+  MeshRenderStage(const PersonaModel& puppet, NoFacePolicy policy);
+  std::string name() const override { return "render"; }
+  bool serial() const override { return true; }  // one rasterizer, and "hold" needs order
+  FrameFormat configure(const FrameFormat& input) override;
+  void process(FrameRecord& frame) override;
+
+ private:
+  const PersonaModel& puppet_;
+  NoFacePolicy policy_;
+  GridMesh mesh_;
+  cv::Mat3f base_;  // the puppet's mean mesh as grid points (cm)
+  std::vector<cv::Point3f> vertices_, normals_;
+  Rasterizer raster_;
+  cv::Mat last_;
+};
+
+/// Unit normals of a mesh given as a grid of points (cm), from the cross product of the
+/// central differences; used for deformed meshes.
+cv::Mat3f grid_point_normals(const cv::Mat3f& points);
+
+}  // namespace persona
