@@ -61,6 +61,7 @@ StabilityStream::Step StabilityStream::push(const cv::Mat1b& gray, const cv::Mat
 EvalParams EvalParams::from_config(const Config& cfg) {
   EvalParams p;
   p.still_std = cfg.real("eval.still_std", 0, 1);
+  p.still_ratio = cfg.real("eval.still_ratio", 0, 1);
   return p;
 }
 
@@ -91,8 +92,8 @@ nlohmann::json make_report(const std::vector<FrameRecord>& frames, const RunCoun
         lm_o.push_back(frames[i].output.grid_landmarks);
     pose_d.push_back(frames[i].driver.pose), pose_o.push_back(frames[i].output.pose);
   }
-  const Correlation mouth = correlate(mouth_d, mouth_o, params.still_std);
-  const Correlation eyes = correlate(eye_d, eye_o, params.still_std);
+  const Correlation mouth = correlate(mouth_d, mouth_o, params.still_std, params.still_ratio);
+  const Correlation eyes = correlate(eye_d, eye_o, params.still_std, params.still_ratio);
   const auto residuals = expression_residuals(lm_d, lm_o);
   const bool measured = both.size() >= 2;
   const auto flag_still = [&](const Correlation& c, const std::string& key, const char* what) {

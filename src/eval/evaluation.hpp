@@ -59,7 +59,8 @@ class StabilityStream {
 };
 
 struct EvalParams {
-  double still_std = 0.002;  ///< an expression series flatter than this is "still"
+  double still_std = 0.002;   ///< an expression series flatter than this is "still"
+  double still_ratio = 0.15;  ///< an output moving less than this x the driver is frozen
 
   static EvalParams from_config(const Config& cfg);
 };

@@ -49,7 +49,7 @@ ExpressionFeatures expression_features(const std::vector<cv::Point2f>& l) {
 }
 
 Correlation correlate(const std::vector<double>& driver, const std::vector<double>& output,
-                      double still_std) {
+                      double still_std, double still_ratio) {
   assert(driver.size() == output.size());
   Correlation c;
   if (driver.size() < 2) {
@@ -59,7 +59,7 @@ Correlation correlate(const std::vector<double>& driver, const std::vector<doubl
   const double md = mean(driver), mo = mean(output);
   const double sd = stddev(driver, md), so = stddev(output, mo);
   c.driver_still = sd < still_std;
-  c.output_still = so < still_std;
+  c.output_still = so < still_std || so < still_ratio * sd;
   if (c.driver_still || c.output_still) return c;
   double cov = 0;
   for (size_t i = 0; i < driver.size(); ++i) cov += (driver[i] - md) * (output[i] - mo);

@@ -20,15 +20,16 @@ struct ExpressionFeatures {
 ExpressionFeatures expression_features(const std::vector<cv::Point2f>& grid_landmarks);
 
 /// Pearson correlation of two series. A series whose standard deviation is below
-/// `still_std` carries no signal to correlate: r is 0 and the side is flagged (a frozen
-/// output, or a driver that never moves).
+/// `still_std` carries no signal to correlate, nor does an output that moves less than
+/// `still_ratio` times the driver (a frozen output still jitters with the landmark fit):
+/// r is 0 and the side is flagged.
 struct Correlation {
   double r = 0;
   bool driver_still = false;
   bool output_still = false;
 };
 Correlation correlate(const std::vector<double>& driver, const std::vector<double>& output,
-                      double still_std);
+                      double still_std, double still_ratio = 0);
 
 /// Per-frame distance of expression residuals: each face's landmarks minus that face's mean
 /// over the frames (so identity does not count), the mean over the 49 fiducials of the

@@ -22,6 +22,11 @@ TEST_CASE("eval metrics: correlation, quantiles, motion", "[eval]") {
   CHECK(still.r == 0);
   CHECK(still.output_still);
   CHECK_FALSE(still.driver_still);
+  // A frozen output still jitters: 5 % of the driver's spread is frozen, 50 % is not.
+  const std::vector<double> jitter{3, 3.1, 3, 3.1, 3}, half{1, 1.5, 2, 2.5, 3};
+  CHECK(eval::correlate(a, jitter, 1e-6, 0.15).output_still);
+  CHECK(eval::correlate(a, jitter, 1e-6, 0.15).r == 0);
+  CHECK(eval::correlate(a, half, 1e-6, 0.15).r == Approx(1));
   CHECK(eval::quantile({4, 1, 3, 2}, 0.5) == Approx(2.5));
   CHECK(eval::quantile({1, 2, 3, 4, 5}, 0.95) == Approx(4.8));
   CHECK(std::isnan(eval::quantile({}, 0.5)));

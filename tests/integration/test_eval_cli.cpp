@@ -170,3 +170,30 @@ TEST_CASE("persona eval: an output that is the puppet's own footage is seen as t
   CHECK_THAT(j["flags"].dump(), Contains("the driver has 200 frames and the output 61"));
   fs::remove_all(dir);
 }
+
+TEST_CASE("persona eval: a real output frozen on one frame: correlation 0, flagged",
+          "[integration][eval]") {
+  const fs::path dir = fresh_dir("frozen");
+  const fs::path clip = dir / "aoc60.mp4", frozen = dir / "frozen.mp4";
+  REQUIRE(run_command("ffmpeg -v error -y -i " + q(kSamples / "aoc/aoc.mp4") +
+                      " -frames:v 60 -an " + q(clip))
+              .exit_code == 0);
+  // Frame 10 held for 60 frames, re-encoded: the landmark fit still jitters a little.
+  REQUIRE(run_command("ffmpeg -v error -y -i " + q(clip) +
+                      " -vf 'select=eq(n\\,10),loop=59:1:0' -frames:v 60 -an " + q(frozen))
+              .exit_code == 0);
+  const auto r =
+      run_command(persona_cmd("eval --driver " + q(clip) + " --output " + q(frozen) + " --puppet " +
+                              q(kModels / "aoc.persona") + " --json " + q(dir / "eval.json")));
+  INFO(r.output);
+  CHECK(r.exit_code == 0);
+  const auto j = read_json(dir / "eval.json");
+  CHECK(at(j, "frames") == 60);
+  CHECK(at(j, "expression.mouth_corr") == 0);
+  CHECK(at(j, "expression.mouth_frozen") == true);
+  CHECK(at(j, "expression.eye_frozen") == true);
+  CHECK(at(j, "stability.ratio").get<double>() < 0.05);
+  CHECK_THAT(j["flags"].dump(), Contains("mouth opening does not move (frozen output)"));
+  CHECK_THAT(r.output, Contains("flag: expression.mouth_corr"));
+  fs::remove_all(dir);
+}
