@@ -35,6 +35,22 @@ inline bool in_guard_band(cv::Point2f p) {
   return std::abs(p.x) < kGuardBand && std::abs(p.y) < kGuardBand;
 }
 
+/// The pixels whose centres lie within `margin` (1/256 pixel) of the triangle's bounding box,
+/// clipped to `clip`: empty for most sub-pixel triangles, which is the cheap early out.
+inline cv::Rect pixel_bounds(SnappedPoint a, SnappedPoint b, SnappedPoint c, cv::Rect clip,
+                             int margin = 0) {
+  const std::int32_t x0 = std::min(a.x, std::min(b.x, c.x)) - margin;
+  const std::int32_t x1 = std::max(a.x, std::max(b.x, c.x)) + margin;
+  const std::int32_t y0 = std::min(a.y, std::min(b.y, c.y)) - margin;
+  const std::int32_t y1 = std::max(a.y, std::max(b.y, c.y)) + margin;
+  // Arithmetic shifts: floor division, also for negative coordinates.
+  const int px0 = std::max(clip.x, (x0 + kSubpixel - 1) >> 8);
+  const int px1 = std::min(clip.x + clip.width, (x1 >> 8) + 1);
+  const int py0 = std::max(clip.y, (y0 + kSubpixel - 1) >> 8);
+  const int py1 = std::min(clip.y + clip.height, (y1 >> 8) + 1);
+  return px0 < px1 && py0 < py1 ? cv::Rect(px0, py0, px1 - px0, py1 - py0) : cv::Rect();
+}
+
 /// One triangle set up for scan conversion (either winding).
 class ScreenTriangle {
  public:
@@ -63,23 +79,11 @@ class ScreenTriangle {
     return (flipped_ ? -1.0 : 1.0) * static_cast<double>(area_) / (kSubpixel * kSubpixel);
   }
 
-  /// The pixels whose centres may be covered, clipped to `clip` (may be empty).
-  cv::Rect pixel_bounds(cv::Rect clip, int margin_subpixels = 0) const {
-    const auto [x0, x1] = std::minmax({v_[0].x, v_[1].x, v_[2].x});
-    const auto [y0, y1] = std::minmax({v_[0].y, v_[1].y, v_[2].y});
-    const auto ceil_px = [](std::int32_t v) { return (v + kSubpixel - 1) >> 8; };
-    const auto floor_px = [](std::int32_t v) { return v >> 8; };
-    const cv::Rect r(
-        cv::Point(ceil_px(x0 - margin_subpixels), ceil_px(y0 - margin_subpixels)),
-        cv::Point(floor_px(x1 + margin_subpixels) + 1, floor_px(y1 + margin_subpixels) + 1));
-    return r & clip;
-  }
-
-  /// Calls visit(x, y, w0, w1, w2) for every covered pixel centre inside `clip`, with the
-  /// screen-space barycentric weights of the vertices in the order given to set().
+  /// Calls visit(x, y, w0, w1, w2) for every covered pixel centre in `r` (pixel_bounds of the
+  /// vertices, clipped), with the screen-space barycentric weights of the vertices in the
+  /// order given to set().
   template <class Visit>
-  void for_each_pixel(cv::Rect clip, Visit&& visit) const {
-    const cv::Rect r = pixel_bounds(clip);
+  void for_each_pixel(cv::Rect r, Visit&& visit) const {
     if (r.empty()) return;
     std::int64_t row[3];
     for (int i = 0; i < 3; ++i)

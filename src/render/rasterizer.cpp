@@ -12,31 +12,27 @@ namespace persona {
 
 namespace {
 
-// Rows per band of the parallel passes: every band walks all triangles, so few bands (a couple
-// per thread) keep that walk cheap while still splitting the pixel work.
-constexpr int kMinBandRows = 32;
+// The coverage pass revisits only the triangles binned to tiles holding edge pixels.
+constexpr int kTile = 8;
 
+// Horizontal bands of whole tile rows, one task each. Every band walks all triangles, so a
+// single thread gets a single band; more threads get two bands each, for balance.
 template <class Body>
 void for_each_band(cv::Rect bounds, Body&& body) {
   if (bounds.empty()) return;
-  const int bands = std::clamp(bounds.height / kMinBandRows, 1, 2 * cv::getNumThreads());
+  const int tile_rows = (bounds.height + kTile - 1) / kTile;
+  const int threads = cv::getNumThreads();
+  const int bands = std::min(tile_rows, threads > 1 ? 2 * threads : 1);
   cv::parallel_for_(
       cv::Range(0, bands),
       [&](const cv::Range& r) {
         for (int b = r.start; b < r.end; ++b) {
-          const int y0 = bounds.y + bounds.height * b / bands;
-          const int y1 = bounds.y + bounds.height * (b + 1) / bands;
+          const int y0 = bounds.y + kTile * (tile_rows * b / bands);
+          const int y1 = std::min(bounds.br().y, bounds.y + kTile * (tile_rows * (b + 1) / bands));
           body(cv::Rect(bounds.x, y0, bounds.width, y1 - y0));
         }
       },
       bands);
-}
-
-// Whether the triangle's snapped extent in y can reach the rows of `band` (with a margin in
-// 1/256 pixel), before paying for its setup.
-bool reaches_rows(SnappedPoint a, SnappedPoint b, SnappedPoint c, cv::Rect band, int margin) {
-  const auto [lo, hi] = std::minmax({a.y, b.y, c.y});
-  return hi + margin >= band.y * kSubpixel && lo - margin <= (band.br().y - 1) * kSubpixel;
 }
 
 template <class T>
@@ -109,26 +105,41 @@ void Rasterizer::begin(const std::vector<cv::Point3f>& vertices,
                           cv::Rect(cv::Point(), size);
 }
 
-bool Rasterizer::setup(const cv::Vec3i& t, ScreenTriangle& tri) const {
+cv::Rect Rasterizer::bounds_of(const cv::Vec3i& t, cv::Rect band, int margin) const {
   const Projected &a = projected_[t[0]], &b = projected_[t[1]], &c = projected_[t[2]];
-  if (a.inv_z == 0 || b.inv_z == 0 || c.inv_z == 0) return false;
-  if (!tri.set(a.p, b.p, c.p)) return false;
+  if (a.inv_z == 0 || b.inv_z == 0 || c.inv_z == 0) return {};
+  return pixel_bounds(a.p, b.p, c.p, band, margin);
+}
+
+bool Rasterizer::setup(const cv::Vec3i& t, ScreenTriangle& tri) const {
+  if (!tri.set(projected_[t[0]].p, projected_[t[1]].p, projected_[t[2]].p)) return false;
   // The model's counter-clockwise (seen from +z) turns negative in y-down pixels.
   return !options_.cull_back_faces || tri.signed_area() < 0;
 }
 
 template <class Pixel, class Shade>
 void Rasterizer::draw(const std::vector<cv::Vec3i>& triangles, Shade&& shade) {
+  tiles_ = {(bounds_.width + kTile - 1) / kTile, (bounds_.height + kTile - 1) / kTile};
+  const size_t tiles = static_cast<size_t>(tiles_.area());
+  if (bins_.size() < tiles) bins_.resize(tiles);
+  for (size_t i = 0; i < tiles; ++i) bins_[i].clear();
   for_each_band(bounds_, [&](cv::Rect band) {
     ScreenTriangle tri;
     for (size_t i = 0; i < triangles.size(); ++i) {
       const cv::Vec3i& t = triangles[i];
-      if (!reaches_rows(projected_[t[0]].p, projected_[t[1]].p, projected_[t[2]].p, band, 0) ||
-          !setup(t, tri))
-        continue;
+      // Binned by its reach including sub-samples: the bands own disjoint tile rows.
+      const cv::Rect reach = bounds_of(t, band, ScreenTriangle::kSampleReach);
+      if (reach.empty()) continue;
+      const cv::Point t0 = (reach.tl() - bounds_.tl()) / kTile;
+      const cv::Point t1 = (reach.br() - cv::Point(1, 1) - bounds_.tl()) / kTile;
+      for (int ty = t0.y; ty <= t1.y; ++ty)
+        for (int tx = t0.x; tx <= t1.x; ++tx)
+          bins_[ty * tiles_.width + tx].push_back(static_cast<int>(i));
+      const cv::Rect r = bounds_of(t, band, 0);
+      if (r.empty() || !setup(t, tri)) continue;
       const float z0 = projected_[t[0]].inv_z, z1 = projected_[t[1]].inv_z,
                   z2 = projected_[t[2]].inv_z;
-      tri.for_each_pixel(band, [&](int x, int y, float w0, float w1, float w2) {
+      tri.for_each_pixel(r, [&](int x, int y, float w0, float w1, float w2) {
         const float iz = w0 * z0 + w1 * z1 + w2 * z2;
         float& d = inv_depth_(y, x);
         if (iz <= d) return;
@@ -155,18 +166,29 @@ void Rasterizer::resolve_coverage(const std::vector<cv::Vec3i>& triangles) {
   cv::erode(hit, edge, cv::Mat(), {-1, -1}, 1, kIsolated);
   cv::compare(dilated, edge, edge, cv::CMP_NE);
 
+  const auto any_edge = [&](cv::Rect r) {
+    for (int y = r.y; y < r.br().y; ++y)
+      for (int x = r.x; x < r.br().x; ++x)
+        if (edge_(y, x)) return true;
+    return false;
+  };
   for_each_band(bounds_, [&](cv::Rect band) {
     ScreenTriangle tri;
-    for (const auto& t : triangles) {
-      if (!reaches_rows(projected_[t[0]].p, projected_[t[1]].p, projected_[t[2]].p, band,
-                        ScreenTriangle::kSampleReach) ||
-          !setup(t, tri))
-        continue;
-      const cv::Rect r = tri.pixel_bounds(band, ScreenTriangle::kSampleReach);
-      for (int y = r.y; y < r.br().y; ++y)
-        for (int x = r.x; x < r.br().x; ++x)
-          if (edge_(y, x)) samples_(y, x) |= tri.sample_mask(x, y);
-    }
+    for (int ty = (band.y - bounds_.y) / kTile; ty * kTile < band.br().y - bounds_.y; ++ty)
+      for (int tx = 0; tx < tiles_.width; ++tx) {
+        const cv::Rect tile =
+            cv::Rect(bounds_.x + tx * kTile, bounds_.y + ty * kTile, kTile, kTile) & bounds_;
+        if (!any_edge(tile)) continue;
+        // Sub-pixel triangles covering no centre count here too.
+        for (const int i : bins_[ty * tiles_.width + tx]) {
+          const cv::Vec3i& t = triangles[i];
+          const cv::Rect r = bounds_of(t, tile, ScreenTriangle::kSampleReach);
+          if (!any_edge(r) || !setup(t, tri)) continue;
+          for (int y = r.y; y < r.br().y; ++y)
+            for (int x = r.x; x < r.br().x; ++x)
+              if (edge_(y, x)) samples_(y, x) |= tri.sample_mask(x, y);
+        }
+      }
   });
 
   const cv::Rect image(cv::Point(), colour_.size());

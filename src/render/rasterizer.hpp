@@ -64,7 +64,10 @@ class Rasterizer {
   void begin(const std::vector<cv::Point3f>& vertices, const std::vector<cv::Vec3i>& triangles,
              const Pose& pose, const Camera& camera, cv::Size size, int type,
              const RasterOptions& options);
-  /// The triangle as it would be drawn, or false when it is rejected or culled.
+  /// The pixels of `band` the triangle may reach (centres within `margin` of its bounding box),
+  /// empty when a vertex was rejected.
+  cv::Rect bounds_of(const cv::Vec3i& t, cv::Rect band, int margin) const;
+  /// The triangle as it would be drawn, or false when it is degenerate or culled.
   bool setup(const cv::Vec3i& t, ScreenTriangle& tri) const;
   template <class Pixel, class Shade>
   void draw(const std::vector<cv::Vec3i>& triangles, Shade&& shade);
@@ -79,6 +82,8 @@ class Rasterizer {
   std::vector<cv::Vec3f> normals_;  // camera frame
   cv::Mat1b hit_, edge_, dilated_;  // scratch for the coverage pass
   cv::Mat_<std::uint16_t> samples_;
+  cv::Size tiles_;                      // tiles over bounds_
+  std::vector<std::vector<int>> bins_;  // triangles reaching each tile
 };
 
 }  // namespace persona

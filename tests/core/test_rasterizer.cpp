@@ -286,8 +286,9 @@ TEST_CASE("shared edges: a triangulated rectangle covers every pixel exactly onc
       // The jitter is small enough that no triangle folds over (it would cover twice).
       REQUIRE((p[b] - p[a]).cross(p[c] - p[a]) > 0);
       if (coin(rng)) std::swap(b, c);
-      if (!tri.set(snap(p[a]), snap(p[b]), snap(p[c]))) return;
-      tri.for_each_pixel(cv::Rect(0, 0, 200, 200),
+      const SnappedPoint sa = snap(p[a]), sb = snap(p[b]), sc = snap(p[c]);
+      if (!tri.set(sa, sb, sc)) return;
+      tri.for_each_pixel(pixel_bounds(sa, sb, sc, cv::Rect(0, 0, 200, 200)),
                          [&](int x, int y, float, float, float) { ++count(y, x); });
     };
     for (int j = 0; j < ny; ++j)
