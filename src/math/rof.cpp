@@ -41,9 +41,7 @@ const cv::Mat1f& rof_huber(const cv::Mat1f& g, const cv::Mat1b& mask, const RofP
     state.p = cv::Mat2f::zeros(g.size());
   }
   cv::Mat1f& f = state.f;
-  cv::Mat2f& p = state.p;
   g.copyTo(f, ~mask);
-  cv::Mat1f f_bar = f.clone();
 
   // Alg. 3 of Chambolle & Pock: the data term is 1-strongly convex (gamma = 1) and the dual
   // of the Huber term (eps / weight)-strongly convex (delta); mu = 2 sqrt(gamma delta) / L
@@ -55,45 +53,56 @@ const cv::Mat1f& rof_huber(const cv::Mat1f& g, const cv::Mat1b& mask, const RofP
   const float theta = static_cast<float>(1 / (1 + mu));
   const float dual_shrink = static_cast<float>(1 / (1 + sigma * delta));
   const float radius = static_cast<float>(lambda);
+  const float inv_1_tau = 1 / (1 + tau);
+
+  // Branch-free inner loops over planes: edge weights (1 between two mask pixels, else 0),
+  // the data mask, and the dual field split into its components.
+  cv::Mat1f ex(H, W), ey(H, W), m(H, W), px(H, W), py(H, W);
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x) {
+      ex(y, x) = edge_x(mask, y, x) ? 1.f : 0.f;
+      ey(y, x) = edge_y(mask, y, x) ? 1.f : 0.f;
+      m(y, x) = mask(y, x) ? 1.f : 0.f;
+      px(y, x) = state.p(y, x)[0] * ex(y, x);
+      py(y, x) = state.p(y, x)[1] * ey(y, x);
+    }
+  cv::Mat1f f_bar = f.clone();
+  std::vector<float> zero(W, 0.f);
 
   for (int it = 0; it < params.iterations; ++it) {
     // Dual ascent: p = proj_{|p| <= weight}((p + sigma grad f_bar) / (1 + sigma delta)).
     for (int y = 0; y < H; ++y) {
       const float* fb = f_bar[y];
-      const float* fb_down = y + 1 < H ? f_bar[y + 1] : nullptr;
-      cv::Vec2f* py = p[y];
+      const float* fd = y + 1 < H ? f_bar[y + 1] : fb;
+      const float *wx = ex[y], *wy = ey[y];
+      float *qx = px[y], *qy = py[y];
       for (int x = 0; x < W; ++x) {
-        const bool ex = edge_x(mask, y, x), ey = edge_y(mask, y, x);
-        const float gx = ex ? fb[x + 1] - fb[x] : 0.f;
-        const float gy = ey ? fb_down[x] - fb[x] : 0.f;
-        float px = ex ? (py[x][0] + sigma * gx) * dual_shrink : 0.f;
-        float pyv = ey ? (py[x][1] + sigma * gy) * dual_shrink : 0.f;
-        const float n = std::sqrt(px * px + pyv * pyv);
-        if (n > radius) {
-          const float s = radius / n;
-          px *= s, pyv *= s;
-        }
-        py[x] = {px, pyv};
+        const float right = x + 1 < W ? fb[x + 1] : fb[x];
+        const float ax = (qx[x] + sigma * (right - fb[x])) * dual_shrink * wx[x];
+        const float ay = (qy[x] + sigma * (fd[x] - fb[x])) * dual_shrink * wy[x];
+        const float n2 = ax * ax + ay * ay;
+        const float s = n2 > radius * radius ? radius / std::sqrt(n2) : 1.f;
+        qx[x] = ax * s;
+        qy[x] = ay * s;
       }
     }
     // Primal descent with the proximal step of the data term; div p = -grad^T p.
     for (int y = 0; y < H; ++y) {
-      const cv::Vec2f* py = p[y];
-      const cv::Vec2f* py_up = y > 0 ? p[y - 1] : nullptr;
-      const float* gy = g[y];
-      const uchar* my = mask[y];
-      float* fy = f[y];
-      float* fby = f_bar[y];
+      const float *qx = px[y], *qy = py[y];
+      const float* qu = y > 0 ? py[y - 1] : zero.data();
+      const float *gy = g[y], *my = m[y];
+      float *fy = f[y], *fby = f_bar[y];
       for (int x = 0; x < W; ++x) {
-        if (!my[x]) continue;
-        const float div = py[x][0] - (x > 0 ? py[x - 1][0] : 0.f) + py[x][1] -
-                          (py_up ? py_up[x][1] : 0.f);
-        const float next = (fy[x] + tau * div + tau * gy[x]) / (1 + tau);
+        const float div = qx[x] - (x > 0 ? qx[x - 1] : 0.f) + qy[x] - qu[x];
+        const float step = (fy[x] + tau * (div + gy[x])) * inv_1_tau;
+        const float next = my[x] * step + (1 - my[x]) * fy[x];
         fby[x] = next + theta * (next - fy[x]);
         fy[x] = next;
       }
     }
   }
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x) state.p(y, x) = {px(y, x), py(y, x)};
   return f;
 }
 
