@@ -74,8 +74,9 @@ DriverFlow::DriverFlow(const PersonaModel& driver, const DriverFlowParams& param
 }
 
 cv::Mat2f DriverFlow::flow(const cv::Mat1f& frontal, const cv::Mat1b& visible, const cv::Mat2f& init) {
+  result_.projection = relight(frontal, visible, driver_);
   cv::Mat1b from, to;
-  relight(frontal, visible, driver_).convertTo(from, CV_8U);
+  result_.projection.convertTo(from, CV_8U);
   frontal.convertTo(to, CV_8U);
   cv::Mat2f f = init.clone();
   dis_->calc(from, to, f);
@@ -116,7 +117,6 @@ const DriverFlow::Result& DriverFlow::process(const cv::Mat& frame,
     for (int x = 0; x < grid.width; ++x) init(y, x) = tps(y, x) - cv::Vec2f(float(x), float(y));
 
   r.flow = flow(r.frontal, r.visible, init);
-  r.projection = relight(r.frontal, r.visible, driver_);
   r.delta = lift_flow(r.flow, driver_.mean_depth, grid);
   return r;
 }

@@ -48,7 +48,8 @@ class DriverFlow {
   const Result& process(const cv::Mat& frame, const std::vector<cv::Point2f>& landmarks,
                         const Pose& pose, const Camera& camera);
 
-  /// The grid flow alone, from a frontalized frame and an initial flow (for tests).
+  /// The grid flow alone, from a frontalized frame and an initial flow (also sets the
+  /// result's projection).
   cv::Mat2f flow(const cv::Mat1f& frontal, const cv::Mat1b& visible, const cv::Mat2f& init);
 
  private:
