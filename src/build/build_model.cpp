@@ -77,12 +77,6 @@ struct Candidate {
   std::vector<cv::Point2f> landmarks;  // photo pixels
 };
 
-std::vector<cv::Point2f> fiducials49(const std::vector<cv::Point2f>& lm) {
-  std::vector<cv::Point2f> out;
-  for (int i : kFiducialIndices) out.push_back(lm[i]);
-  return out;
-}
-
 /// Visibility-weighted mean of BGR images on the grid (pixels no photo saw are black).
 cv::Mat3b weighted_average(const std::vector<cv::Mat3f>& images, const std::vector<cv::Mat1b>& valid) {
   const cv::Size size = images.front().size();

@@ -23,15 +23,14 @@
 #include "cli/exit_status.hpp"
 #include "cli/interrupt.hpp"
 #include "cli/progress.hpp"
+#include "eval/baseline.hpp"
 #include "eval/evaluation.hpp"
 #include "eval/identity.hpp"
 #include "eval/observe.hpp"
 #include "eval/plot.hpp"
 #include "eval/requirements.hpp"
-#include "face/landmarks.hpp"
 #include "io/media/video_reader.hpp"
 #include "io/model_file.hpp"
-#include "math/tps.hpp"
 
 namespace persona::cli {
 namespace {
@@ -73,15 +72,10 @@ PersonaModel load_model(const std::filesystem::path& path, const CanonicalGrid& 
   PersonaModel m = io::read_model(path);
   if (m.grid.size() != grid.size())
     throw std::runtime_error(path.string() + ": model grid " + std::to_string(m.grid.width) + "x" +
-                             std::to_string(m.grid.height) + " differs from canonical." +
-                             " width/height of this configuration");
+                             std::to_string(m.grid.height) + " differs from this configuration's " +
+                             std::to_string(grid.width) + "x" + std::to_string(grid.height) +
+                             " (canonical.width, canonical.height)");
   return m;
-}
-
-std::vector<cv::Point2f> fiducials49(const std::vector<cv::Point2f>& all) {
-  std::vector<cv::Point2f> f;
-  for (int i : kFiducialIndices) f.push_back(all[i]);
-  return f;
 }
 
 eval::FaceFrame face_frame(const std::optional<eval::FaceObservation>& o) {
@@ -295,8 +289,6 @@ void evaluate(const EvalOptions& o) {
   const long expected = std::max<long>(1, driver.info().frame_count);
   const long class_stride = std::max<long>(1, expected / driver_class_frames);
 
-  // Baseline 1 of the paper: the puppet's one average texture, TPS-warped to the target.
-  const std::vector<cv::Point2f> mean49 = fiducials49(puppet.mean_fiducials);
   const cv::Mat1b& mask = S.shape.mask;
 
   tbb::enumerable_thread_specific<FaceDetector> detectors([&] { return S.detector.clone(); });
@@ -350,11 +342,10 @@ void evaluate(const EvalOptions& o) {
         const cv::Mat1b where = mask & orf->frontal.visible;
         records.back().self =
             eval::fidelity(eval::warp_to_grid(out, orf->frontal.map), orf->texture, where);
-        const ThinPlateSpline tps(fiducials49(orf->frontal.fiducials), mean49, S.tps_lambda);
-        cv::Mat3b base;
-        cv::remap(puppet.average_dense, base, tps.map(S.grid.size()), cv::noArray(),
-                  cv::INTER_LINEAR, cv::BORDER_REPLICATE);
-        records.back().baseline = eval::fidelity(base, orf->texture, where);
+        records.back().baseline =
+            eval::fidelity(eval::baseline_texture(puppet.average_dense, puppet.mean_fiducials,
+                                                  orf->frontal.fiducials, S.tps_lambda),
+                           orf->texture, where);
       }
     }
     progress.update("eval", static_cast<int>(records.size()), static_cast<int>(expected));

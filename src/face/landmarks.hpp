@@ -2,6 +2,7 @@
 #pragma once
 
 #include <array>
+#include <vector>
 
 namespace persona {
 
@@ -17,6 +18,14 @@ inline constexpr std::array<int, kFiducials> kFiducialIndices = [] {
     if (i != 60 && i != 64) a[n++] = i;
   return a;
 }();
+
+/// The 49 fiducials of 68 landmarks (any point type), in kFiducialIndices order.
+template <class Point>
+std::vector<Point> fiducials49(const std::vector<Point>& landmarks68) {
+  std::vector<Point> out;
+  for (int i : kFiducialIndices) out.push_back(landmarks68[i]);
+  return out;
+}
 
 /// Named iBUG indices used for geometry.
 namespace ibug {

@@ -5,6 +5,7 @@
 
 #include <opencv2/imgproc.hpp>
 
+#include "eval/baseline.hpp"
 #include "eval/identity.hpp"
 #include "eval/metrics.hpp"
 #include "eval/plot.hpp"
@@ -120,4 +121,23 @@ TEST_CASE("eval plots: ticks, and charts that draw what they are given", "[eval]
   b.bar_colours = {eval::palette::kBlue, eval::palette::kOrange};
   b.values = {{1, 2}, {5, 8}};
   CHECK(eval::draw_bar_chart(b).size() == b.size);
+}
+
+TEST_CASE("eval baseline 1: the average texture follows the target's fiducials", "[eval]") {
+  test::TemplateFixture T;
+  const cv::Mat3b avg = test::grid_texture(T.grid.size());
+  const auto& mean = T.frontal.landmarks;
+  cv::Mat1b inner;
+  cv::erode(T.shape.mask, inner, cv::Mat(), cv::Point(-1, -1), 8);
+  // At the mean fiducials the warp is the identity.
+  CHECK(eval::psnr(eval::fidelity(eval::baseline_texture(avg, mean, mean, 10), avg, inner).mse) >
+        60);
+  // Fiducials moved 3 px right and 2 px down: the texture moves with them.
+  auto moved = mean;
+  for (auto& p : moved) p += cv::Point2f(3, 2);
+  cv::Mat3b shifted;
+  cv::warpAffine(avg, shifted, cv::Matx23d(1, 0, 3, 0, 1, 2), avg.size(), cv::INTER_LINEAR,
+                 cv::BORDER_REPLICATE);
+  CHECK(eval::psnr(
+            eval::fidelity(eval::baseline_texture(avg, mean, moved, 10), shifted, inner).mse) > 40);
 }
