@@ -38,6 +38,16 @@ GridSurface grid_surface(const cv::Mat1f& depth, const cv::Mat1b& mask, const Ca
       s.points(v, u) = {p.x, p.y, p.z};
     }
   s.normals = shape_normals(depth, grid);
+  s.du.create(depth.size());
+  s.dv.create(depth.size());
+  const int W = depth.cols, H = depth.rows;
+  for (int v = 0; v < H; ++v)
+    for (int u = 0; u < W; ++u) {
+      const int u0 = std::max(u - 1, 0), u1 = std::min(u + 1, W - 1);
+      const int v0 = std::max(v - 1, 0), v1 = std::min(v + 1, H - 1);
+      s.du(v, u) = (s.points(v, u1) - s.points(v, u0)) / float(u1 - u0);
+      s.dv(v, u) = (s.points(v1, u) - s.points(v0, u)) / float(v1 - v0);
+    }
   s.mask = mask.clone();
   return s;
 }
@@ -52,30 +62,24 @@ GridCorrespondence GridCorrespondence::identity(cv::Size size) {
 }
 
 cv::Vec3f surface_normal(const GridSurface& s, cv::Point2f p) {
-  const cv::Vec3f ms = bilinear(s.points, p + cv::Point2f(0.5f, 0)) -
-                       bilinear(s.points, p - cv::Point2f(0.5f, 0));
-  const cv::Vec3f mt = bilinear(s.points, p + cv::Point2f(0, 0.5f)) -
-                       bilinear(s.points, p - cv::Point2f(0, 0.5f));
-  // Grid rows grow downwards, so t x s points towards +z.
-  return cv::normalize(mt.cross(ms));
+  return cv::normalize(bilinear(s.normals, p));
 }
 
 SurfacePoint locate_on_surface(const GridSurface& s, const cv::Vec3f& q, cv::Point2f p) {
   // Gauss-Newton on the tangential part of q - M(s, t): the foot point of q on the surface.
   for (int it = 0; it < 8; ++it) {
-    const cv::Vec3f ms = bilinear(s.points, p + cv::Point2f(0.5f, 0)) -
-                         bilinear(s.points, p - cv::Point2f(0.5f, 0));
-    const cv::Vec3f mt = bilinear(s.points, p + cv::Point2f(0, 0.5f)) -
-                         bilinear(s.points, p - cv::Point2f(0, 0.5f));
+    const cv::Vec3f ms = bilinear(s.du, p), mt = bilinear(s.dv, p);
     const cv::Vec3f r = q - bilinear(s.points, p);
-    const cv::Matx22f JtJ(ms.dot(ms), ms.dot(mt), mt.dot(ms), mt.dot(mt));
-    cv::Vec2f step;
-    if (!cv::solve(JtJ, cv::Vec2f(ms.dot(r), mt.dot(r)), step)) break;
+    const float a = ms.dot(ms), b = ms.dot(mt), c = mt.dot(mt);
+    const float det = a * c - b * b;
+    if (!(std::abs(det) > 1e-12f)) break;
+    const float rs = ms.dot(r), rt = mt.dot(r);
+    cv::Vec2f step((c * rs - b * rt) / det, (a * rt - b * rs) / det);
     // A step of a few pixels at most: the motion of a face between frames is local.
     const float n = std::sqrt(step.dot(step));
     if (n > 3.f) step *= 3.f / n;
     p += cv::Point2f(step[0], step[1]);
-    if (n < 1e-4f) break;
+    if (n < 1e-3f) break;
   }
   return {p, q - bilinear(s.points, p)};
 }

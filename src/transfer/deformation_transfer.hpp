@@ -21,10 +21,12 @@
 
 namespace persona {
 
-/// A mean mesh as images on its grid: vertex positions and unit normals (cm).
+/// A mean mesh as images on its grid: vertex positions (cm), unit normals, and the tangents
+/// along grid columns and rows (central differences, cm per grid pixel).
 struct GridSurface {
   cv::Mat3f points;
   cv::Mat3f normals;
+  cv::Mat3f du, dv;
   cv::Mat1b mask;
 };
 
