@@ -197,3 +197,25 @@ TEST_CASE("persona eval: a real output frozen on one frame: correlation 0, flagg
   CHECK_THAT(r.output, Contains("flag: expression.mouth_corr"));
   fs::remove_all(dir);
 }
+
+TEST_CASE("persona eval: footage without a face is measured as such, not an error",
+          "[integration][eval]") {
+  const fs::path dir = fresh_dir("noface");
+  const fs::path clip = dir / "testsrc.mp4";
+  REQUIRE(run_command("ffmpeg -v error -y -f lavfi -i testsrc=size=320x240:rate=25 -frames:v 20 " +
+                      q(clip))
+              .exit_code == 0);
+  const auto r = run_command(persona_cmd("eval --driver " + q(clip) + " --output " + q(clip) +
+                                         " --puppet " + q(kModels / "aoc.persona") + " --json " +
+                                         q(dir / "eval.json") + " --require 'pose.p95_deg<=5'"));
+  INFO(r.output);
+  CHECK(r.exit_code == 3);
+  CHECK_THAT(r.output, Contains("requirement pose.p95_deg<=5 failed: not measured"));
+  const auto j = read_json(dir / "eval.json");
+  CHECK(at(j, "frames") == 20);
+  CHECK(at(j, "coverage.tracked") == 0);
+  CHECK(at(j, "expression.mouth_corr").is_null());
+  CHECK(at(j, "pose.median_deg").is_null());
+  CHECK_THAT(j["flags"].dump(), Contains("faces were measured in only 0 of 20 frames"));
+  fs::remove_all(dir);
+}
