@@ -73,8 +73,8 @@ class ScreenTriangle {
     return true;
   }
 
-  /// Twice the signed area in the caller's vertex order, pixels^2; negative is clockwise
-  /// in maths terms with y up, i.e. counter-clockwise as seen on screen.
+  /// Twice the signed area in the caller's vertex order, pixels^2: negative when the vertices
+  /// run counter-clockwise as seen on screen (y down).
   double signed_area() const {
     return (flipped_ ? -1.0 : 1.0) * static_cast<double>(area_) / (kSubpixel * kSubpixel);
   }
