@@ -5,6 +5,7 @@
 #include <random>
 
 #include <catch2/catch.hpp>
+#include <opencv2/core/utility.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "config/config.hpp"
@@ -340,6 +341,15 @@ TEST_CASE("template mesh: coverage is the union of its projected triangles", "[r
   CHECK(cv::countNonZero(ref) > 20000);
   CHECK(v > 0.99);
   CHECK(soft > 0.99);
+  // The bands are independent: one thread (one band) gives the same bytes as several.
+  const int threads = cv::getNumThreads();
+  cv::setNumThreads(1);
+  Rasterizer serial;
+  serial.render(t.vertices, t.triangles, uv, black, pose, kCamera, kSize, o);
+  cv::setNumThreads(threads);
+  INFO("threads " << threads);
+  CHECK(cv::norm(serial.coverage(), r.coverage(), cv::NORM_INF) == 0);
+  CHECK(cv::norm(serial.inverse_depth(), r.inverse_depth(), cv::NORM_INF) == 0);
   // With back faces culled the front of a face seen from the front loses nothing.
   Rasterizer culled;
   culled.render(t.vertices, t.triangles, uv, black, Pose{}, kCamera, kSize);
