@@ -1,5 +1,6 @@
 // A V4L2 output device (v4l2loopback as a virtual camera, vivid's output): the format is
-// set before anything else (v4l2loopback requires it), then frames are written.
+// set before anything else (v4l2loopback requires it), then frames stream out through
+// mmap buffers (what every output driver supports; vivid refuses write()).
 #pragma once
 
 #include <cstdint>
@@ -26,11 +27,20 @@ class V4l2Output {
   void write(const cv::Mat& bgr);
 
  private:
+  [[noreturn]] void fail(const char* what);
+  void close();
+
   std::string device_;
   int fd_ = -1;
   int width_, height_, bytes_per_line_ = 0;
-  std::uint32_t fourcc_;
-  std::vector<std::uint8_t> buffer_;  // one frame in the device's layout
+  std::uint32_t fourcc_, image_size_ = 0;
+  struct Buffer {
+    void* data;
+    std::size_t length;
+  };
+  std::vector<Buffer> buffers_;
+  std::size_t never_queued_ = 0;  // buffers not yet handed to the driver: used first
+  bool streaming_ = false;
   FrameFromBgr from_bgr_;
   FramePtr frame_ = make_frame();
 };

@@ -6,6 +6,7 @@
 #include <optional>
 #include <stdexcept>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include <unistd.h>
@@ -121,12 +122,16 @@ struct Source {
 struct Sink {
   std::unique_ptr<io::MediaWriter> writer;
   std::unique_ptr<io::V4l2Output> device;
+  // A file played into a device (a virtual camera) goes at its own speed, not as fast as
+  // it decodes: each frame waits for its pts.
+  std::optional<AVRational> pace_time_base;
 
   Sink(const std::string& url, const Config& cfg, const RunOptions& o, const FrameFormat& f,
        io::OutputVideo video, Source& source) {
     if (is_v4l2_device(url)) {
       device = std::make_unique<io::V4l2Output>(url, f.width, f.height, f.fps > 0 ? f.fps : 30,
                                                 cfg.string("v4l2.output_pixel_format"));
+      if (source.media) pace_time_base = video.time_base;
       return;
     }
     video.width = f.width;
@@ -139,6 +144,16 @@ struct Sink {
   }
 
   FrameSink push() {
+    if (device && pace_time_base)
+      return [this, start = std::optional<std::pair<FrameClock::time_point, std::int64_t>>()](
+                 const FrameRecord& r) mutable {
+        if (!start) start.emplace(FrameClock::now(), r.pts);
+        const double s = static_cast<double>(r.pts - start->second) * av_q2d(*pace_time_base);
+        std::this_thread::sleep_until(
+            start->first +
+            std::chrono::duration_cast<FrameClock::duration>(std::chrono::duration<double>(s)));
+        device->write(r.image);
+      };
     if (device) return [this](const FrameRecord& r) { device->write(r.image); };
     return [this](const FrameRecord& r) { writer->write_video(r.image, r.pts); };
   }
