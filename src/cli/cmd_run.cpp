@@ -13,6 +13,7 @@
 
 #include "cli/command.hpp"
 #include "cli/interrupt.hpp"
+#include "cli/puppet_stages.hpp"
 #include "filters/passthrough.hpp"
 #include "filters/pipeline.hpp"
 #include "io/media/media_input.hpp"
@@ -25,6 +26,7 @@ namespace {
 
 struct RunOptions {
   std::string input, output, mode, format, stats, video_size, pixel_format;
+  std::string puppet, driver_model;
   double framerate = 0;
   ConfigOptions config;
 };
@@ -33,9 +35,11 @@ bool is_v4l2_device(const std::string& url) {
   return url.rfind("/dev/video", 0) == 0;
 }
 
-std::vector<std::unique_ptr<Stage>> make_stages(const std::string& mode) {
+std::vector<std::unique_ptr<Stage>> make_stages(const std::string& mode, const PuppetModels* models,
+                                                const Config& cfg) {
+  if (models) return puppet_stages(mode, *models, cfg);
   std::vector<std::unique_ptr<Stage>> stages;
-  if (mode == "passthrough") stages.push_back(std::make_unique<Passthrough>());
+  stages.push_back(std::make_unique<Passthrough>());
   return stages;
 }
 
@@ -184,11 +188,15 @@ class StatusLine {
 
 void run(const RunOptions& o) {
   const Config cfg = o.config.load();
-  const std::string mode = o.mode.empty() ? cfg.choice("run.mode", {"passthrough"}) : o.mode;
+  const std::string mode =
+      o.mode.empty() ? cfg.choice("run.mode", {"passthrough", "mesh"}) : o.mode;
   const auto& stop = install_interrupt_handler();
   // Our messages name the file and the problem; libav's detail would repeat them.
   av_log_set_level(AV_LOG_FATAL);
 
+  // The models first: a bad model fails before any output exists.
+  const std::unique_ptr<PuppetModels> models =
+      is_puppet_mode(mode) ? load_puppet_models(o.puppet, o.driver_model, o.input, cfg) : nullptr;
   Source source(o.input, cfg, o, stop);
   const bool live = source.camera != nullptr;
   PipelineSettings settings;
@@ -196,7 +204,7 @@ void run(const RunOptions& o) {
   settings.max_in_flight = static_cast<int>(cfg.integer("run.max_in_flight", 1, 64));
   settings.source_name = live ? "capture" : "decode";
   settings.sink_name = is_v4l2_device(o.output) ? "write" : "encode";
-  Pipeline pipeline(make_stages(mode), settings);
+  Pipeline pipeline(make_stages(mode, models.get(), cfg), settings);
   const FrameFormat out = pipeline.configure(source.format);
   Sink sink(o.output, cfg, o, out, source.video, source);
 
@@ -239,7 +247,12 @@ void add_run_command(CLI::App& app) {
                   "Output: file (container from the extension), '-' (stdout) or /dev/videoN")
       ->required();
   cmd->add_option("--mode", o->mode, "What the graph does (default: run.mode)")
-      ->check(CLI::IsMember({"passthrough"}));
+      ->check(CLI::IsMember({"passthrough", "mesh"}));
+  cmd->add_option("--puppet", o->puppet, "The puppet's model (persona build), for the puppet modes")
+      ->check(CLI::ExistingFile);
+  cmd->add_option("--driver-model", o->driver_model,
+                  "The driver's model; without it, a driver file's own frames build it (cached)")
+      ->check(CLI::ExistingFile);
   cmd->add_option("-f,--format", o->format,
                   "Output container: a libav muxer name, y4m or rawvideo (default: from the "
                   "name; matroska for '-')");

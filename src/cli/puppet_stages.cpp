@@ -1,0 +1,56 @@
+#include "cli/puppet_stages.hpp"
+
+#include <cstdio>
+#include <stdexcept>
+
+#include "filters/driver_flow.hpp"
+#include "filters/mesh_render.hpp"
+#include "filters/pose.hpp"
+#include "filters/track.hpp"
+#include "filters/transfer.hpp"
+#include "io/model_cache.hpp"
+#include "io/model_file.hpp"
+
+namespace persona::cli {
+
+bool is_puppet_mode(const std::string& mode) { return mode == "mesh"; }
+
+std::unique_ptr<PuppetModels> load_puppet_models(const std::filesystem::path& puppet,
+                                                 const std::filesystem::path& driver_model,
+                                                 const std::string& input, const Config& cfg) {
+  if (puppet.empty()) throw std::runtime_error("this mode needs the puppet's model: --puppet MODEL");
+  auto m = std::make_unique<PuppetModels>();
+  m->puppet = io::read_model(puppet);
+  if (!driver_model.empty()) {
+    if (std::filesystem::equivalent(puppet, driver_model))
+      throw std::runtime_error(puppet.string() + ": given as both the puppet and the driver model");
+    m->driver = io::read_model(driver_model);
+  } else if (input.rfind("/dev/video", 0) == 0 || input == "-") {
+    throw std::runtime_error(input + ": a live or piped driver needs its model: --driver-model MODEL "
+                             "(build one with persona build)");
+  } else {
+    m->driver = io::driver_model_from_video(input, cfg, [](const std::string& line) {
+      std::fprintf(stderr, "persona run: %s\n", line.c_str());
+    });
+  }
+  if (m->driver.grid.size() != m->puppet.grid.size())
+    throw std::runtime_error("the driver and puppet models are on different canonical grids");
+  return m;
+}
+
+std::vector<std::unique_ptr<Stage>> puppet_stages(const std::string& mode, const PuppetModels& m,
+                                                  const Config& cfg) {
+  if (!is_puppet_mode(mode)) throw std::logic_error("not a puppet mode: " + mode);
+  std::vector<std::unique_ptr<Stage>> stages;
+  stages.push_back(std::make_unique<TrackStage>(TrackParams::from_config(cfg)));
+  stages.push_back(std::make_unique<PoseStage>(m.driver, PoseParams::from_config(cfg)));
+  stages.push_back(std::make_unique<DriverFlowStage>(m.driver, DriverFlowParams::from_config(cfg)));
+  CorrespondenceParams corr;
+  corr.alpha = cfg.real("driver_flow.alpha", 0.0, 1000.0);
+  stages.push_back(std::make_unique<TransferStage>(
+      m.driver, m.puppet, TransferParams::from_config(cfg, m.puppet.grid), corr));
+  stages.push_back(std::make_unique<MeshRenderStage>(m.puppet, no_face_policy(cfg)));
+  return stages;
+}
+
+}  // namespace persona::cli

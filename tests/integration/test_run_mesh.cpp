@@ -1,0 +1,108 @@
+// persona run --mode mesh on the samples: the Obama model's mesh driven by the AOC clip.
+#include <catch2/catch.hpp>
+
+#include <filesystem>
+#include <fstream>
+
+#include <nlohmann/json.hpp>
+#include <opencv2/imgproc.hpp>
+#include <unistd.h>
+
+#include "io/media/video_reader.hpp"
+#include "run_command.hpp"
+
+using namespace persona;
+using namespace persona::test;
+using Catch::Matchers::Contains;
+namespace fs = std::filesystem;
+
+namespace {
+
+const fs::path kModels = PERSONA_TEST_MODELS_DIR;
+const std::string kClip = std::string(PERSONA_SAMPLES_DIR) + "/aoc/aoc.mp4";
+
+fs::path fresh_dir(const std::string& name) {
+  const fs::path d = fs::temp_directory_path() / ("persona_mesh_" + name + "_" + std::to_string(::getpid()));
+  fs::remove_all(d);
+  fs::create_directories(d);
+  return d;
+}
+
+}  // namespace
+
+TEST_CASE("run --mode mesh: every frame out, the puppet drawn over the driver's face",
+          "[integration][run_mesh]") {
+  const fs::path dir = fresh_dir("run");
+  const auto r = run_command(persona_cmd("run -i " + kClip + " -o " + (dir / "out.mp4").string() +
+                                         " --mode mesh --puppet " + (kModels / "obama.persona").string() +
+                                         " --driver-model " + (kModels / "aoc.persona").string() +
+                                         " --stats " + (dir / "s.json").string()));
+  INFO(r.output);
+  REQUIRE(r.exit_code == 0);
+  const auto stats = nlohmann::json::parse(std::ifstream(dir / "s.json"));
+  CHECK(stats["frames_in"] == 200);
+  CHECK(stats["frames_out"] == 200);
+  for (const char* stage : {"track", "pose", "driver_flow", "transfer", "render"})
+    CHECK(stats["stages"].contains(stage));
+
+  io::VideoReader driver(kClip), out((dir / "out.mp4").string());
+  cv::Mat a, b;
+  int frames = 0;
+  double face_diff = 0, corner_diff = 0;
+  while (driver.read(a) && out.read(b)) {
+    cv::Mat d;
+    cv::absdiff(a, b, d);
+    face_diff += cv::mean(d(cv::Rect(206, 206, 100, 100)))[0];  // the middle of the face
+    corner_diff += cv::mean(d(cv::Rect(0, 0, 60, 60)))[0];     // the flag behind her
+    ++frames;
+  }
+  CHECK(frames == 200);
+  INFO("mean abs difference: face " << face_diff / frames << ", corner " << corner_diff / frames);
+  CHECK(face_diff / frames > 20);
+  CHECK(corner_diff / frames < 3);
+  fs::remove_all(dir);
+}
+
+TEST_CASE("run --mode mesh: the driver's model is built from the clip once, then cached",
+          "[integration][run_mesh]") {
+  const fs::path dir = fresh_dir("cache");
+  const std::string env = "XDG_CACHE_HOME=" + (dir / "cache").string() + " ";
+  const std::string args = "run -i " + kClip + " -o " + (dir / "out.mp4").string() +
+                           " --mode mesh --puppet " + (kModels / "obama.persona").string();
+  auto r = run_command(env + persona_cmd(args));
+  INFO(r.output);
+  REQUIRE(r.exit_code == 0);
+  CHECK_THAT(r.output, Contains("building the driver's model from"));
+  int cached = 0;
+  for (const auto& e : fs::directory_iterator(dir / "cache" / "persona"))
+    cached += e.path().extension() == ".persona";
+  CHECK(cached == 1);
+  r = run_command(env + persona_cmd(args));
+  CHECK(r.exit_code == 0);
+  CHECK_THAT(r.output, !Contains("building the driver's model"));
+  fs::remove_all(dir);
+}
+
+TEST_CASE("run --mode mesh: missing or misused models are refused before any output",
+          "[integration][run_mesh]") {
+  const fs::path dir = fresh_dir("bad");
+  const std::string out = " -o " + (dir / "out.mp4").string();
+  auto r = run_command(persona_cmd("run -i " + kClip + out + " --mode mesh"));
+  CHECK(r.exit_code == 1);
+  CHECK_THAT(r.output, Contains("--puppet MODEL"));
+  const std::string obama = (kModels / "obama.persona").string();
+  r = run_command(persona_cmd("run -i " + kClip + out + " --mode mesh --puppet " + obama +
+                              " --driver-model " + obama));
+  CHECK(r.exit_code == 1);
+  CHECK_THAT(r.output, Contains("both the puppet and the driver model"));
+  r = run_command(persona_cmd("run -i - " + out + " --mode mesh --puppet " + obama + " < " + kClip));
+  CHECK(r.exit_code == 1);
+  CHECK_THAT(r.output, Contains("needs its model: --driver-model"));
+  std::ofstream(dir / "junk.persona") << "not a model";
+  r = run_command(persona_cmd("run -i " + kClip + out + " --mode mesh --puppet " +
+                              (dir / "junk.persona").string()));
+  CHECK(r.exit_code == 1);
+  CHECK_THAT(r.output, Contains("junk.persona: not a persona model"));
+  CHECK_FALSE(fs::exists(dir / "out.mp4"));
+  fs::remove_all(dir);
+}
