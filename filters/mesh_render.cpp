@@ -1,5 +1,7 @@
 #include "filters/mesh_render.hpp"
 
+#include "face/landmarks.hpp"
+#include "geometry/rigid_align.hpp"
 #include "transfer/deformation_transfer.hpp"
 
 namespace persona {
@@ -24,8 +26,19 @@ cv::Mat3f grid_point_normals(const cv::Mat3f& points) {
   return n;
 }
 
-MeshRenderStage::MeshRenderStage(const PersonaModel& puppet, NoFacePolicy policy)
-    : puppet_(puppet), policy_(policy) {}
+MeshRenderStage::MeshRenderStage(const PersonaModel& puppet, const PersonaModel& driver,
+                                 NoFacePolicy policy)
+    : puppet_(puppet), policy_(policy) {
+  to_driver_ = puppet_to_driver(puppet, driver);
+}
+
+Pose puppet_to_driver(const PersonaModel& puppet, const PersonaModel& driver) {
+  const auto p = lift(puppet.mean_fiducials, puppet.mean_depth, puppet.grid);
+  const auto d = lift(driver.mean_fiducials, driver.mean_depth, driver.grid);
+  std::vector<cv::Point3f> from, to;
+  for (int i : kFiducialIndices) from.push_back(p[i]), to.push_back(d[i]);
+  return rigid_align(from, to);
+}
 
 FrameFormat MeshRenderStage::configure(const FrameFormat& input) {
   mesh_ = grid_mesh(puppet_.mean_depth, puppet_.mask, puppet_.grid);
@@ -53,8 +66,8 @@ void MeshRenderStage::process(FrameRecord& frame) {
     vertices_[i] = {v[0], v[1], v[2]};
     normals_[i] = {nv[0], nv[1], nv[2]};
   }
-  raster_.render_shaded(vertices_, mesh_.triangles, normals_, Light{}, *frame.pose, frame.camera,
-                        frame.image.size());
+  raster_.render_shaded(vertices_, mesh_.triangles, normals_, Light{},
+                        compose(to_driver_, *frame.pose), frame.camera, frame.image.size());
   // Composite by coverage inside the region the render touched.
   const cv::Rect r = raster_.bounds() & cv::Rect(0, 0, frame.image.cols, frame.image.rows);
   cv::Mat out = frame.image.clone();

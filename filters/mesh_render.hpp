@@ -18,7 +18,9 @@ NoFacePolicy no_face_policy(const Config& cfg);
 
 class MeshRenderStage : public Stage {
  public:
-  MeshRenderStage(const PersonaModel& puppet, NoFacePolicy policy);
+  /// The puppet is placed on the driver's face by the rigid motion that best maps its 3-D
+  /// fiducials onto the driver's: the head pose is the driver's, feature on feature.
+  MeshRenderStage(const PersonaModel& puppet, const PersonaModel& driver, NoFacePolicy policy);
   std::string name() const override { return "render"; }
   bool serial() const override { return true; }  // one rasterizer, and "hold" needs order
   FrameFormat configure(const FrameFormat& input) override;
@@ -29,10 +31,14 @@ class MeshRenderStage : public Stage {
   NoFacePolicy policy_;
   GridMesh mesh_;
   cv::Mat3f base_;  // the puppet's mean mesh as grid points (cm)
+  Pose to_driver_;  // puppet model frame -> driver model frame
   std::vector<cv::Point3f> vertices_, normals_;
   Rasterizer raster_;
   cv::Mat last_;
 };
+
+/// The rigid motion from the puppet's model frame to the driver's (their 3-D fiducials).
+Pose puppet_to_driver(const PersonaModel& puppet, const PersonaModel& driver);
 
 /// Unit normals of a mesh given as a grid of points (cm), from the cross product of the
 /// central differences; used for deformed meshes.

@@ -49,7 +49,7 @@ std::vector<std::unique_ptr<Stage>> puppet_stages(const std::string& mode, const
   corr.alpha = cfg.real("driver_flow.alpha", 0.0, 1000.0);
   stages.push_back(std::make_unique<TransferStage>(
       m.driver, m.puppet, TransferParams::from_config(cfg, m.puppet.grid), corr));
-  stages.push_back(std::make_unique<MeshRenderStage>(m.puppet, no_face_policy(cfg)));
+  stages.push_back(std::make_unique<MeshRenderStage>(m.puppet, m.driver, no_face_policy(cfg)));
   return stages;
 }
 

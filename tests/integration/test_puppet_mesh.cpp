@@ -5,8 +5,12 @@
 #include <filesystem>
 #include <numeric>
 
+#include "face/canonical.hpp"
+#include "face/face_template.hpp"
 #include "face/landmarks.hpp"
 #include "filters/driver_flow.hpp"
+#include "filters/mesh_render.hpp"
+#include "geometry/rigid_align.hpp"
 #include "filters/pose.hpp"
 #include "filters/track.hpp"
 #include "filters/transfer.hpp"
@@ -49,6 +53,17 @@ TEST_CASE("puppet mesh: the Obama model's lips follow the AOC driver's", "[integ
   for (Stage* s : std::initializer_list<Stage*>{&track, &pose, &flow, &transfer}) s->configure(fmt);
 
   const cv::Mat3f mean = grid_surface(puppet.mean_depth, puppet.mask, puppet.grid).points;
+  // The yardstick for head pose, as persona eval uses it: PnP of 49 fiducials against the
+  // template, for the driver's landmarks and for the puppet's fiducials as rendered.
+  const FaceTemplate tmpl = load_face_template(data_dir() / "template");
+  const auto tmpl3d = lift(template_landmarks(tmpl, puppet.grid), template_shape(tmpl, puppet.grid).depth, puppet.grid);
+  // Head pose from the points expression does not move (nose, eye corners): the mouth and
+  // brows would read an open mouth or raised brows as a nod.
+  const std::vector<int> rigid = {27, 28, 29, 30, 31, 32, 33, 34, 35, 36, 39, 42, 45};
+  std::vector<cv::Point3f> tmpl49;
+  for (int i : rigid) tmpl49.push_back(tmpl3d[i]);
+  std::vector<double> yaw_error, roll_error, pitch_offset;
+  const Pose to_driver = puppet_to_driver(puppet, driver);
   const cv::Point2f up = puppet.mean_fiducials[62], down = puppet.mean_fiducials[66];
   std::vector<double> driver_open, puppet_open;
   FrameRecord rec;
@@ -63,6 +78,21 @@ TEST_CASE("puppet mesh: the Obama model's lips follow the AOC driver's", "[integ
     const cv::Vec3f b = bilinear(mean, down) + bilinear(rec.puppet_displacement, down);
     puppet_open.push_back(a[1] - b[1]);  // +y is up: the upper lip above the lower
 
+    const Pose render_pose = compose(to_driver, *rec.pose);  // as the mesh stage draws it
+    std::vector<cv::Point2f> drawn, seen;
+    for (int i : rigid) {
+      const cv::Point2f g = puppet.mean_fiducials[i];
+      const cv::Vec3f v = bilinear(mean, g) + bilinear(rec.puppet_displacement, g);
+      drawn.push_back(cv::Point2f(render_pose.project({v[0], v[1], v[2]}, rec.camera)));
+      seen.push_back(l[i]);
+    }
+    const Pose driver_pose = solve_pose(tmpl49, seen, rec.camera);
+    const Pose puppet_pose = solve_pose(tmpl49, drawn, rec.camera);
+    const HeadAngles hd = head_angles(driver_pose), hp = head_angles(puppet_pose);
+    yaw_error.push_back(std::abs(hd.yaw - hp.yaw));
+    roll_error.push_back(std::abs(hd.roll - hp.roll));
+    pitch_offset.push_back(hp.pitch - hd.pitch);
+
   }
   REQUIRE(driver_open.size() == 200);
   const double r = pearson(driver_open, puppet_open);
@@ -70,4 +100,15 @@ TEST_CASE("puppet mesh: the Obama model's lips follow the AOC driver's", "[integ
   INFO("inner-lip opening: driver vs puppet mesh Pearson " << r << "; puppet opening " << *lo
        << " to " << *hi << " cm");
   CHECK(r > 0.8);
+  // The rendered head turns (yaw) and tilts (roll) with the driver's. Pitch is not asserted:
+  // this yardstick reads the two faces' different vertical proportions (nose length, eye to
+  // nose) as a nod, a constant offset of ~1-3 deg between two people (reported).
+  auto median = [](std::vector<double> v) {
+    std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+    return v[v.size() / 2];
+  };
+  INFO("rendered head vs the driver's: median |yaw| error " << median(yaw_error) << " deg, |roll| "
+       << median(roll_error) << " deg; median pitch offset " << median(pitch_offset) << " deg");
+  CHECK(median(yaw_error) < 3.0);
+  CHECK(median(roll_error) < 3.0);
 }
