@@ -1,6 +1,7 @@
-// persona eval --driver IN --output OUT --puppet P: objective figures for a run (issue 6).
-// Reads the driver, the output (and the reference, for self-reenactment) in lockstep,
-// observes every face the same way, and reports through src/eval.
+// persona eval --driver IN [--output OUT] --puppet P: objective figures for a run (issue 6).
+// Makes the output with the run pipeline when none is given; reads the driver, the output
+// (and the reference, for self-reenactment) in lockstep, observes every face the same way,
+// and reports through src/eval.
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -23,6 +24,8 @@
 #include "cli/exit_status.hpp"
 #include "cli/interrupt.hpp"
 #include "cli/progress.hpp"
+#include "cli/run_pipeline.hpp"
+#include "cli/temp_dir.hpp"
 #include "eval/baseline.hpp"
 #include "eval/evaluation.hpp"
 #include "eval/identity.hpp"
@@ -38,7 +41,7 @@ namespace {
 using nlohmann::json;
 
 struct EvalOptions {
-  std::string driver, output, reference, stats;
+  std::string driver, output, reference, stats, mode = "mesh";
   std::filesystem::path puppet, driver_model, json_path, plots;
   std::vector<std::string> requirements;
   ConfigOptions config;
@@ -260,7 +263,23 @@ void write_plots(const EvalOptions& o, const json& report, const json& stats, in
 
 // ---- the command -------------------------------------------------------------------
 
-void evaluate(const EvalOptions& o) {
+/// Runs the driver through `persona run`'s pipeline into `dir`: the output and its stats.
+void make_output(EvalOptions& o, const TempDir& dir) {
+  RunOptions run;
+  run.input = o.driver;
+  run.output = (dir / "output.mp4").string();
+  run.stats = (dir / "run.json").string();
+  run.mode = o.mode;
+  run.puppet = o.puppet.string();
+  run.driver_model = o.driver_model.string();
+  run.config = o.config;
+  run_pipeline(run);
+  if (install_interrupt_handler()) throw Interrupted();  // a stopped run is not measured
+  o.output = run.output;
+  o.stats = run.stats;
+}
+
+void evaluate(EvalOptions o) {
   std::vector<eval::Requirement> reqs;
   for (const auto& r : o.requirements) reqs.push_back(eval::parse_requirement(r));
   const Config cfg = o.config.load();
@@ -272,6 +291,8 @@ void evaluate(const EvalOptions& o) {
   const int driver_class_frames =
       static_cast<int>(cfg.integer("eval.driver_class_frames", 2, 10000));
   const int tile_height = static_cast<int>(cfg.integer("eval.sheet_tile_height", 48, 1080));
+  std::optional<TempDir> made;
+  if (o.output.empty()) make_output(o, made.emplace("eval"));
   // The cheap checks first: a missing video or bad statistics fail before the models load.
   eval::RunCounts counts;
   json stats;
@@ -402,19 +423,26 @@ void add_eval_command(CLI::App& app) {
   CLI::App* cmd = app.add_subcommand(
       "eval", "Measure a run: expression, pose, identity, stability, self-reenactment, coverage");
   cmd->add_option("--driver", o->driver, "The driver video the run was made from")->required();
-  cmd->add_option("--output", o->output, "The run's output video")->required();
+  CLI::Option* output = cmd->add_option(
+      "--output", o->output,
+      "The run's output video (default: made from the driver by persona run --mode MODE)");
   cmd->add_option("--puppet", o->puppet, "The puppet model (persona build)")
       ->required()
       ->check(CLI::ExistingFile);
   cmd->add_option("--driver-model", o->driver_model,
-                  "The driver's model: its photos are the driver's class for identity "
-                  "(default: frames of the driver video)")
+                  "The driver's model: its photos are the driver's class for identity, and the "
+                  "made run's driver model (default: frames of the driver video)")
       ->check(CLI::ExistingFile);
   cmd->add_option("--reference", o->reference,
                   "Real footage of the puppet doing what the driver does (self-reenactment): "
                   "PSNR/SSIM of the output and of baseline 1 against it, frame by frame");
+  cmd->add_option("--mode", o->mode, "Without --output: the mode of the run that makes it")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"passthrough", "mesh"}))
+      ->excludes(output);
   cmd->add_option("--stats", o->stats, "The run's --stats JSON: coverage counts and latency plot")
-      ->check(CLI::ExistingFile);
+      ->check(CLI::ExistingFile)
+      ->needs(output);
   cmd->add_option("--json", o->json_path, "Write every figure as JSON to this file");
   cmd->add_option("--plots", o->plots, "Write PNG plots to this folder");
   cmd->add_option("--require", o->requirements,

@@ -219,3 +219,35 @@ TEST_CASE("persona eval: footage without a face is measured as such, not an erro
   CHECK_THAT(j["flags"].dump(), Contains("faces were measured in only 0 of 20 frames"));
   fs::remove_all(dir);
 }
+
+TEST_CASE("persona eval without --output makes it by a mesh run and measures it",
+          "[integration][eval]") {
+  const fs::path dir = fresh_dir("made");
+  const auto r = run_command(persona_cmd(
+      "eval --driver " + q(kSamples / "aoc/aoc.mp4") + " --puppet " + q(kModels / "obama.persona") +
+      " --driver-model " + q(kModels / "aoc.persona") + " --json " + q(dir / "eval.json")));
+  INFO(r.output);
+  REQUIRE(r.exit_code == 0);
+  const auto j = read_json(dir / "eval.json");
+  for (const char* key :
+       {"frames", "expression.mouth_corr", "expression.eye_corr", "expression.residual",
+        "pose.median_deg", "pose.p95_deg", "identity.puppet_share", "stability.ratio",
+        "stability.flicker", "self_reenactment.psnr", "self_reenactment.ssim",
+        "self_reenactment.baseline_psnr", "self_reenactment.baseline_ssim", "coverage.tracked",
+        "coverage.fallback", "coverage.dropped"}) {
+    INFO(key);
+    CHECK_NOTHROW(at(j, key));
+  }
+  CHECK(at(j, "frames") == 200);
+  CHECK(at(j, "coverage.dropped") == 0);  // from the made run's statistics
+  // --stats belongs to a given --output, --mode to a made one.
+  const std::string base =
+      "eval --driver " + q(kSamples / "aoc/aoc.mp4") + " --puppet " + q(kModels / "obama.persona");
+  auto bad = run_command(persona_cmd(base + " --stats " + q(dir / "eval.json")));
+  CHECK(bad.exit_code != 0);
+  CHECK_THAT(bad.output, Contains("--stats requires --output"));
+  bad = run_command(persona_cmd(base + " --mode mesh --output " + q(kSamples / "aoc/aoc.mp4")));
+  CHECK(bad.exit_code != 0);
+  CHECK_THAT(bad.output, Contains("--output excludes --mode"));
+  fs::remove_all(dir);
+}
