@@ -15,6 +15,7 @@
 #include "face/face_template.hpp"
 #include "face/frontalize.hpp"
 #include "face/landmarks.hpp"
+#include "geometry/warp.hpp"
 #include "math/low_rank.hpp"
 #include "math/normal_integration.hpp"
 #include "math/photometric_stereo.hpp"
@@ -333,10 +334,8 @@ PersonaModel ModelBuilder::finish(const ProgressFn& progress, const std::atomic<
     cv::Mat1f unused;
     warp_flow_photo(fp, unused, dense_valid[i]);
     cv::Mat2f map;
-    cv::Mat2f shift(gsize);
-    for (int y = 0; y < gsize.height; ++y)
-      for (int x = 0; x < gsize.width; ++x) shift(y, x) = fp.displacement(y, x) + cv::Vec2f(x, y);
-    cv::remap(fp.base_map, map, shift, cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+    cv::remap(fp.base_map, map, map_from_displacement(fp.displacement), cv::noArray(),
+              cv::INTER_LINEAR, cv::BORDER_REPLICATE);
     cv::remap(crop, dense[i], map, cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
     cv::cvtColor(dense[i], gray[i], cv::COLOR_BGR2GRAY);
 

@@ -9,17 +9,12 @@
 #include <opencv2/video/tracking.hpp>
 #include <tbb/parallel_for.h>
 
+#include "geometry/warp.hpp"
 #include "math/low_rank.hpp"
 
 namespace persona {
 namespace {
 
-cv::Mat2f identity_plus(const cv::Mat2f& d) {
-  cv::Mat2f m(d.size());
-  for (int y = 0; y < d.rows; ++y)
-    for (int x = 0; x < d.cols; ++x) m(y, x) = d(y, x) + cv::Vec2f(float(x), float(y));
-  return m;
-}
 
 cv::Mat2f dense_flow(const cv::Mat1b& from, const cv::Mat1b& to, const CollectionFlowParams& p) {
   cv::Mat flow;
@@ -47,7 +42,7 @@ CollectionFlowParams CollectionFlowParams::from_config(const Config& cfg) {
 
 cv::Mat2f compose_displacement(const cv::Mat2f& f, const cv::Mat2f& D) {
   cv::Mat2f moved;
-  cv::remap(D, moved, identity_plus(f), cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+  cv::remap(D, moved, map_from_displacement(f), cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
   return moved + f;
 }
 
@@ -59,7 +54,7 @@ void warp_flow_photo(const FlowPhoto& p, cv::Mat1f& image, cv::Mat1b& valid) {
     map = p.base_map;
     base_valid = p.base_valid;
   } else {
-    const cv::Mat2f shift = identity_plus(p.displacement);
+    const cv::Mat2f shift = map_from_displacement(p.displacement);
     cv::remap(p.base_map, map, shift, cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
     cv::remap(p.base_valid, base_valid, shift, cv::noArray(), cv::INTER_LINEAR,
               cv::BORDER_CONSTANT, 0);

@@ -6,6 +6,7 @@
 
 #include <opencv2/imgproc.hpp>
 
+#include "geometry/bilinear.hpp"
 #include "geometry/rasterize.hpp"
 
 namespace persona {
@@ -80,14 +81,7 @@ cv::Mat3f shape_normals(const cv::Mat1f& depth, const CanonicalGrid& grid) {
   return n;
 }
 
-float sample_depth(const cv::Mat1f& depth, cv::Point2f p) {
-  const float x = std::clamp(p.x, 0.f, depth.cols - 1.001f);
-  const float y = std::clamp(p.y, 0.f, depth.rows - 1.001f);
-  const int x0 = static_cast<int>(x), y0 = static_cast<int>(y);
-  const float fx = x - x0, fy = y - y0;
-  return (1 - fy) * ((1 - fx) * depth(y0, x0) + fx * depth(y0, x0 + 1)) +
-         fy * ((1 - fx) * depth(y0 + 1, x0) + fx * depth(y0 + 1, x0 + 1));
-}
+float sample_depth(const cv::Mat1f& depth, cv::Point2f p) { return bilinear(depth, p); }
 
 std::vector<cv::Point3f> lift(const std::vector<cv::Point2f>& grid_points, const cv::Mat1f& depth,
                               const CanonicalGrid& grid) {

@@ -8,21 +8,9 @@
 #include <opencv2/core/utility.hpp>
 
 #include "face/landmarks.hpp"
+#include "geometry/bilinear.hpp"
 
 namespace persona {
-namespace {
-
-cv::Vec2f sample_map(const cv::Mat2f& map, cv::Point2f p) {
-  const float x = std::clamp(p.x, 0.f, map.cols - 1.001f);
-  const float y = std::clamp(p.y, 0.f, map.rows - 1.001f);
-  const int x0 = static_cast<int>(x), y0 = static_cast<int>(y);
-  const float fx = x - x0, fy = y - y0;
-  return (1 - fy) * ((1 - fx) * map(y0, x0) + fx * map(y0, x0 + 1)) +
-         fy * ((1 - fx) * map(y0 + 1, x0) + fx * map(y0 + 1, x0 + 1));
-}
-
-}  // namespace
-
 FrontalizeParams FrontalizeParams::from_config(const Config& cfg) {
   FrontalizeParams p;
   p.focal_factor = cfg.real("frontalize.focal_factor", 0.2, 10.0);
@@ -44,14 +32,14 @@ FrontalizationShape frontalization_shape(const FaceShape& shape,
 
 cv::Point2f invert_map(const cv::Mat2f& map, cv::Point2f point, cv::Point2f p) {
   for (int it = 0; it < 8; ++it) {
-    const cv::Vec2f m = sample_map(map, p);
+    const cv::Vec2f m = bilinear(map, p);
     const cv::Vec2f r(point.x - m[0], point.y - m[1]);
     if (r.dot(r) < 1e-6f) break;
     // Jacobian of the map by central differences over one grid pixel.
-    const cv::Vec2f du = (sample_map(map, p + cv::Point2f(0.5f, 0)) -
-                          sample_map(map, p - cv::Point2f(0.5f, 0)));
-    const cv::Vec2f dv = (sample_map(map, p + cv::Point2f(0, 0.5f)) -
-                          sample_map(map, p - cv::Point2f(0, 0.5f)));
+    const cv::Vec2f du = (bilinear(map, p + cv::Point2f(0.5f, 0)) -
+                          bilinear(map, p - cv::Point2f(0.5f, 0)));
+    const cv::Vec2f dv = (bilinear(map, p + cv::Point2f(0, 0.5f)) -
+                          bilinear(map, p - cv::Point2f(0, 0.5f)));
     const float det = du[0] * dv[1] - du[1] * dv[0];
     if (std::abs(det) < 1e-9f) break;
     p.x += (dv[1] * r[0] - dv[0] * r[1]) / det;

@@ -6,6 +6,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "face/landmarks.hpp"
+#include "geometry/warp.hpp"
 #include "math/tps.hpp"
 
 namespace persona {
@@ -111,10 +112,8 @@ const DriverFlow::Result& DriverFlow::process(const cv::Mat& frame,
     mean.push_back(driver_.mean_fiducials[i]);
     now.push_back(invert_map(map, landmarks[i], driver_.mean_fiducials[i]));
   }
-  const cv::Mat2f tps = ThinPlateSpline(mean, now, params_.tps_lambda).map(grid.size());
-  cv::Mat2f init(grid.size());
-  for (int y = 0; y < grid.height; ++y)
-    for (int x = 0; x < grid.width; ++x) init(y, x) = tps(y, x) - cv::Vec2f(float(x), float(y));
+  const cv::Mat2f init =
+      displacement_from_map(ThinPlateSpline(mean, now, params_.tps_lambda).map(grid.size()));
 
   r.flow = flow(r.frontal, r.visible, init);
   r.delta = lift_flow(r.flow, driver_.mean_depth, grid);

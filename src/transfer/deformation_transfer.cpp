@@ -5,21 +5,10 @@
 
 #include <opencv2/core/utility.hpp>
 
+#include "geometry/bilinear.hpp"
+#include "geometry/warp.hpp"
+
 namespace persona {
-namespace {
-
-template <class V>
-V bilinear(const cv::Mat_<V>& m, cv::Point2f p) {
-  const float x = std::clamp(p.x, 0.f, m.cols - 1.001f);
-  const float y = std::clamp(p.y, 0.f, m.rows - 1.001f);
-  const int x0 = static_cast<int>(x), y0 = static_cast<int>(y);
-  const float fx = x - x0, fy = y - y0;
-  return (1 - fy) * ((1 - fx) * m(y0, x0) + fx * m(y0, x0 + 1)) +
-         fy * ((1 - fx) * m(y0 + 1, x0) + fx * m(y0 + 1, x0 + 1));
-}
-
-}  // namespace
-
 TransferParams TransferParams::from_config(const Config& cfg, const CanonicalGrid& grid) {
   TransferParams p;
   p.rof.weight = cfg.real("transfer.rof_weight", 0.0, 1e3);
@@ -54,9 +43,7 @@ GridSurface grid_surface(const cv::Mat1f& depth, const cv::Mat1b& mask, const Ca
 
 GridCorrespondence GridCorrespondence::identity(cv::Size size) {
   GridCorrespondence c;
-  c.driver_to_puppet.create(size);
-  for (int y = 0; y < size.height; ++y)
-    for (int x = 0; x < size.width; ++x) c.driver_to_puppet(y, x) = {float(x), float(y)};
+  c.driver_to_puppet = map_from_displacement(cv::Mat2f::zeros(size));
   c.puppet_to_driver = c.driver_to_puppet.clone();
   return c;
 }

@@ -5,6 +5,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "build/collection_flow.hpp"
+#include "geometry/warp.hpp"
 #include "synthetic_face.hpp"
 
 using namespace persona;
@@ -28,12 +29,6 @@ cv::Mat2f smooth_field(cv::Size size, std::mt19937& rng, float amplitude) {
   return d;
 }
 
-cv::Mat2f shifted_grid(const cv::Mat2f& d) {
-  cv::Mat2f m(d.size());
-  for (int y = 0; y < d.rows; ++y)
-    for (int x = 0; x < d.cols; ++x) m(y, x) = d(y, x) + cv::Vec2f(float(x), float(y));
-  return m;
-}
 
 }  // namespace
 
@@ -67,9 +62,9 @@ TEST_CASE("collection flow: a synthetic collection with known warps is aligned t
       for (int x = 0; x < size.width; ++x)
         lit(y, x) = base(y, x) * (ambient + std::max(0.f, light.dot(normals(y, x))));
     cv::Mat1f img;
-    cv::remap(lit, img, shifted_grid(d[i]), cv::noArray(), cv::INTER_CUBIC, cv::BORDER_REFLECT);
+    cv::remap(lit, img, map_from_displacement(d[i]), cv::noArray(), cv::INTER_CUBIC, cv::BORDER_REFLECT);
     photos[i].source = img;
-    photos[i].base_map = shifted_grid(cv::Mat2f::zeros(size));
+    photos[i].base_map = map_from_displacement(cv::Mat2f::zeros(size));
     photos[i].base_valid = cv::Mat1b(size, 255);
   }
 
@@ -82,7 +77,7 @@ TEST_CASE("collection flow: a synthetic collection with known warps is aligned t
     for (int i = 0; i < n; ++i) {
       const cv::Mat2f D = ph[i].displacement.empty() ? cv::Mat2f::zeros(size) : ph[i].displacement;
       cv::Mat2f d_at;
-      cv::remap(d[i], d_at, shifted_grid(D), cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+      cv::remap(d[i], d_at, map_from_displacement(D), cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
       r[i] = D + d_at;
       avg += r[i] / n;
     }

@@ -6,6 +6,7 @@
 
 #include "face/landmarks.hpp"
 #include "flow/driver_flow.hpp"
+#include "geometry/warp.hpp"
 #include "math/tps.hpp"
 #include "transfer/correspondence.hpp"
 #include "synthetic_face.hpp"
@@ -67,12 +68,6 @@ cv::Mat2f smooth_warp(cv::Size size, cv::Point2f centre, cv::Vec2f amplitude, fl
   return d;
 }
 
-cv::Mat2f plus_grid(const cv::Mat2f& d) {
-  cv::Mat2f m(d.size());
-  for (int y = 0; y < d.rows; ++y)
-    for (int x = 0; x < d.cols; ++x) m(y, x) = d(y, x) + cv::Vec2f(float(x), float(y));
-  return m;
-}
 
 }  // namespace
 
@@ -89,7 +84,7 @@ TEST_CASE("driver flow: a frontalized face warped by a known smooth field is rec
   const cv::Mat2f g = smooth_warp(size, S.T.frontal.landmarks[62], {1.5f, 3.f}, 20.f) +
                       smooth_warp(size, cheek, {0.6f, -0.67f}, 12.f);
   cv::Mat1f frontal;
-  cv::remap(lit, frontal, plus_grid(g), cv::noArray(), cv::INTER_CUBIC, cv::BORDER_REPLICATE);
+  cv::remap(lit, frontal, map_from_displacement(g), cv::noArray(), cv::INTER_CUBIC, cv::BORDER_REPLICATE);
   const cv::Mat1b visible = S.T.shape.mask.clone();
   // The initial flow, as the pipeline makes it: the TPS from the mean fiducials to where the
   // frame shows them (y with y + g(y) = F, by fixed-point iteration).
@@ -104,20 +99,17 @@ TEST_CASE("driver flow: a frontalized face warped by a known smooth field is rec
     mean.push_back(F);
     now.push_back(y);
   }
-  const cv::Mat2f tps = ThinPlateSpline(mean, now, 10.0).map(size);
-  cv::Mat2f init(size);
-  for (int y = 0; y < size.height; ++y)
-    for (int x = 0; x < size.width; ++x) init(y, x) = tps(y, x) - cv::Vec2f(float(x), float(y));
+  const cv::Mat2f init = displacement_from_map(ThinPlateSpline(mean, now, 10.0).map(size));
   const cv::Mat2f w = flow.flow(frontal, visible, init);
   // projection(x) ~ frontal(x + w(x)) = lit(x + w + g(x + w)): the residual w + g(x + w).
   cv::Mat2f g_at;
-  cv::remap(g, g_at, plus_grid(w), cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+  cv::remap(g, g_at, map_from_displacement(w), cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
   cv::Mat1b inner;
   cv::erode(S.T.shape.mask, inner, cv::Mat(), cv::Point(-1, -1), 8);
   double err = 0, before = 0, init_err = 0;
   int n = 0;
   cv::Mat2f g_init;
-  cv::remap(g, g_init, plus_grid(init), cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+  cv::remap(g, g_init, map_from_displacement(init), cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
   for (int y = 0; y < size.height; ++y)
     for (int x = 0; x < size.width; ++x)
       if (inner(y, x) && cv::norm(g(y, x)) > 0.5)  // where the face moves
@@ -185,7 +177,7 @@ TEST_CASE("correspondence: a puppet that is the driver with a wider mouth, under
       g(y, x) = cv::Vec2f(-0.1f * (x - mouth.x), 0) * std::exp(-r2 / (2 * 25.f * 25.f));
     }
   cv::Mat1f p_avg;
-  cv::remap(p_lit, p_avg, plus_grid(g), cv::noArray(), cv::INTER_CUBIC, cv::BORDER_REPLICATE);
+  cv::remap(p_lit, p_avg, map_from_displacement(g), cv::noArray(), cv::INTER_CUBIC, cv::BORDER_REPLICATE);
   auto to_bgr = [](const cv::Mat1f& m) {
     cv::Mat1b b;
     m.convertTo(b, CV_8U);

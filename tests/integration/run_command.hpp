@@ -2,8 +2,11 @@
 #pragma once
 
 #include <cstdio>
+#include <filesystem>
 #include <string>
+
 #include <sys/wait.h>
+#include <unistd.h>
 
 namespace persona::test {
 
@@ -21,6 +24,15 @@ inline CommandResult run_command(const std::string& command) {
   const int status = ::pclose(p);
   r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
   return r;
+}
+
+/// An empty folder of the system's temp directory, named for the test and this process.
+inline std::filesystem::path fresh_dir(const std::string& name) {
+  const auto d = std::filesystem::temp_directory_path() /
+                 ("persona_" + name + "_" + std::to_string(::getpid()));
+  std::filesystem::remove_all(d);
+  std::filesystem::create_directories(d);
+  return d;
 }
 
 inline std::string persona_cmd(const std::string& args) {

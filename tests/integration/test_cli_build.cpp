@@ -24,12 +24,6 @@ namespace {
 const fs::path kSamples = PERSONA_SAMPLES_DIR;
 const fs::path kModels = PERSONA_TEST_MODELS_DIR;
 
-fs::path fresh_dir(const std::string& name) {
-  const fs::path d = fs::temp_directory_path() / ("persona_cli_" + name + "_" + std::to_string(::getpid()));
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d;
-}
 
 bool has_temp_files(const fs::path& dir) {
   for (const auto& e : fs::directory_iterator(dir))

@@ -21,13 +21,6 @@ namespace {
 const fs::path kSamples = PERSONA_SAMPLES_DIR;
 const fs::path kModels = PERSONA_TEST_MODELS_DIR;
 
-fs::path fresh_dir(const std::string& name) {
-  const fs::path d =
-      fs::temp_directory_path() / ("persona_eval_" + name + "_" + std::to_string(::getpid()));
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d;
-}
 
 std::string q(const fs::path& p) {
   std::string s = "'";  // appended, not "'" + ...: g++ 12 warns (-Wrestrict) falsely on that

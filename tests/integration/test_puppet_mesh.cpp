@@ -3,40 +3,22 @@
 #include <catch2/catch.hpp>
 
 #include <filesystem>
-#include <numeric>
 
 #include "face/canonical.hpp"
 #include "face/face_template.hpp"
 #include "face/landmarks.hpp"
+#include "geometry/bilinear.hpp"
 #include "filters/driver_flow.hpp"
 #include "filters/mesh_render.hpp"
 #include "geometry/rigid_align.hpp"
 #include "filters/pose.hpp"
 #include "filters/track.hpp"
 #include "filters/transfer.hpp"
+#include "eval/metrics.hpp"
 #include "io/media/video_reader.hpp"
 #include "io/model_file.hpp"
 
 using namespace persona;
-
-namespace {
-
-double pearson(const std::vector<double>& a, const std::vector<double>& b) {
-  const double ma = std::accumulate(a.begin(), a.end(), 0.0) / a.size();
-  const double mb = std::accumulate(b.begin(), b.end(), 0.0) / b.size();
-  double sab = 0, saa = 0, sbb = 0;
-  for (size_t i = 0; i < a.size(); ++i)
-    sab += (a[i] - ma) * (b[i] - mb), saa += (a[i] - ma) * (a[i] - ma), sbb += (b[i] - mb) * (b[i] - mb);
-  return sab / std::sqrt(saa * sbb);
-}
-
-cv::Vec3f bilinear(const cv::Mat3f& m, cv::Point2f p) {
-  cv::Mat3f one;
-  cv::getRectSubPix(m, {1, 1}, p, one);
-  return one(0, 0);
-}
-
-}  // namespace
 
 TEST_CASE("puppet mesh: the Obama model's lips follow the AOC driver's", "[integration][puppet_mesh]") {
   const std::filesystem::path models = PERSONA_TEST_MODELS_DIR;
@@ -95,7 +77,7 @@ TEST_CASE("puppet mesh: the Obama model's lips follow the AOC driver's", "[integ
 
   }
   REQUIRE(driver_open.size() == 200);
-  const double r = pearson(driver_open, puppet_open);
+  const double r = eval::correlate(driver_open, puppet_open, 0).r;
   const auto [lo, hi] = std::minmax_element(puppet_open.begin(), puppet_open.end());
   INFO("inner-lip opening: driver vs puppet mesh Pearson " << r << "; puppet opening " << *lo
        << " to " << *hi << " cm");

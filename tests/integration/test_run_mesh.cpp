@@ -21,12 +21,6 @@ namespace {
 const fs::path kModels = PERSONA_TEST_MODELS_DIR;
 const std::string kClip = std::string(PERSONA_SAMPLES_DIR) + "/aoc/aoc.mp4";
 
-fs::path fresh_dir(const std::string& name) {
-  const fs::path d = fs::temp_directory_path() / ("persona_mesh_" + name + "_" + std::to_string(::getpid()));
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d;
-}
 
 }  // namespace
 

@@ -2,9 +2,9 @@
 // the mouth.
 #include <catch2/catch.hpp>
 
-#include <numeric>
 
 #include "filters/track.hpp"
+#include "eval/metrics.hpp"
 #include "io/media/video_reader.hpp"
 
 using namespace persona;
@@ -29,14 +29,6 @@ std::vector<std::vector<cv::Point2f>> track_clip(const std::string& path, bool s
   return out;
 }
 
-double pearson(const std::vector<double>& a, const std::vector<double>& b) {
-  const double ma = std::accumulate(a.begin(), a.end(), 0.0) / a.size();
-  const double mb = std::accumulate(b.begin(), b.end(), 0.0) / b.size();
-  double sab = 0, saa = 0, sbb = 0;
-  for (size_t i = 0; i < a.size(); ++i)
-    sab += (a[i] - ma) * (b[i] - mb), saa += (a[i] - ma) * (a[i] - ma), sbb += (b[i] - mb) * (b[i] - mb);
-  return sab / std::sqrt(saa * sbb);
-}
 
 }  // namespace
 
@@ -80,7 +72,7 @@ TEST_CASE("track: aoc.mp4 has a face on every frame, calm when still, mouth foll
     open_raw.push_back(cv::norm(raw[i][62] - raw[i][66]));
     open_smooth.push_back(cv::norm(smooth[i][62] - smooth[i][66]));
   }
-  const double r = pearson(open_raw, open_smooth);
+  const double r = eval::correlate(open_raw, open_smooth, 0).r;
   INFO("mouth opening correlation, smoothed vs raw: " << r);
   CHECK(r > 0.95);
 }
