@@ -1,31 +1,63 @@
-// persona bench io: what the frame pump costs. `persona run --mode passthrough` against a
-// plain `ffmpeg` transcode with the same encoder settings on the same clip, alternating,
-// several runs, medians; then the latency the flow graph itself adds to a frame.
+// persona bench: the standard speed measurements (issues 3, 4, 6), plain ffmpeg measured
+// beside them in the same run, since the host's speed drifts between runs.
+//   persona bench [all]: model build times, the puppet stages on one core, end-to-end mesh
+//                        runs on a 512x512 and a 1280x720 clip against an ffmpeg transcode;
+//   persona bench io:    `persona run --mode passthrough` against the same ffmpeg transcode,
+//                        then the latency the flow graph itself adds to a frame.
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
+#include <functional>
+#include <memory>
 #include <stdexcept>
 #include <string>
 #include <vector>
 
-#include <unistd.h>
+#include <tbb/global_control.h>
+#include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
 
+#include "cli/build_pipeline.hpp"
 #include "cli/command.hpp"
+#include "cli/puppet_stages.hpp"
+#include "cli/temp_dir.hpp"
 #include "filters/passthrough.hpp"
 #include "filters/pipeline.hpp"
+#include "io/media/video_reader.hpp"
+#include "io/model_file.hpp"
 
 namespace persona::cli {
 namespace {
 
 namespace fs = std::filesystem;
+using json = nlohmann::ordered_json;  // the table and the file keep the stage order
+using Clock = std::chrono::steady_clock;
 
-struct BenchOptions {
+struct IoOptions {
   std::string clip;
   int runs = 5;
   ConfigOptions config;
 };
+
+struct AllOptions {
+  fs::path puppet, driver_model, json_path;
+  int runs = 3;
+  bool quick = false;
+  ConfigOptions config;
+};
+
+// The paper's seconds per frame on one core (issues 4, 5) and our targets.
+constexpr double kPaperMeshMs = 200, kPaperRofMs = 130, kPaperTextureMs = 340;
+constexpr double kTargetOnlineMs = 4, kTargetTextureRenderMs = 4;
+// The stages issue 4's target covers (ROF is inside transfer).
+const std::vector<std::string> kOnlineStages = {"track", "pose", "driver_flow", "transfer"};
+
+fs::path samples_dir() {
+  return data_dir().parent_path() / "samples";
+}
 
 std::string quoted(const std::string& s) {
   std::string q = "'";
@@ -33,17 +65,63 @@ std::string quoted(const std::string& s) {
   return q + "'";
 }
 
+double seconds_since(Clock::time_point t0) {
+  return std::chrono::duration<double>(Clock::now() - t0).count();
+}
+
 double seconds_of(const std::string& command) {
-  const auto t0 = std::chrono::steady_clock::now();
+  const auto t0 = Clock::now();
   if (std::system(command.c_str()) != 0)
     throw std::runtime_error("benchmark command failed: " + command);
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return seconds_since(t0);
 }
 
 double median(std::vector<double> v) {
   std::sort(v.begin(), v.end());
   return v.size() % 2 ? v[v.size() / 2] : 0.5 * (v[v.size() / 2 - 1] + v[v.size() / 2]);
 }
+
+double load_average() {
+  double l = -1;
+  return ::getloadavg(&l, 1) == 1 ? l : -1;
+}
+
+/// The plain transcode persona is held against: the same [encode] settings.
+std::string ffmpeg_transcode(const Config& cfg, const std::string& clip, const std::string& out) {
+  std::string c = "ffmpeg -nostdin -v error -y -i " + quoted(clip) + " -c:v libx264 -preset " +
+                  cfg.string("encode.preset") + " -crf " +
+                  std::to_string(cfg.integer("encode.crf", 0, 51));
+  if (!cfg.string("encode.tune").empty()) c += " -tune " + cfg.string("encode.tune");
+  return c + " -c:a copy " + quoted(out);
+}
+
+/// This executable with `args` and the bench's own --config/--set, quiet.
+std::string persona_command(const ConfigOptions& config, const std::string& args) {
+  std::string c = quoted(fs::read_symlink("/proc/self/exe").string()) + " " + args;
+  for (const auto& f : config.files) c += " --config " + quoted(f);
+  for (const auto& s : config.sets) c += " --set " + quoted(s);
+  return c + " 2>/dev/null";
+}
+
+struct WallTimes {
+  double ffmpeg, persona;  // medians, seconds
+};
+
+/// The two commands alternately, `runs` times each, after one warm-up transcode (page cache,
+/// dynamic loader); `after_persona` sees each persona run's result before the next.
+WallTimes alternate(const std::string& ffmpeg, const std::string& persona, int runs,
+                    const std::function<void()>& after_persona = {}) {
+  std::vector<double> f, p;
+  seconds_of(ffmpeg);
+  for (int i = 0; i < runs; ++i) {
+    f.push_back(seconds_of(ffmpeg));
+    p.push_back(seconds_of(persona));
+    if (after_persona) after_persona();
+  }
+  return {median(f), median(p)};
+}
+
+// ---- persona bench io ---------------------------------------------------------------
 
 // The graph alone: a source that hands out one prepared frame, a passthrough stage and a
 // sink that does nothing, so arrival -> sink is the graph's own cost.
@@ -66,37 +144,21 @@ Percentiles graph_latency(int max_in_flight) {
   return s.latency_ms;
 }
 
-void bench_io(const BenchOptions& o) {
+void bench_io(const IoOptions& o) {
   const Config cfg = o.config.load();
-  const std::string clip =
-      o.clip.empty() ? (data_dir().parent_path() / "samples/obama/clip01.mp4").string() : o.clip;
+  const std::string clip = o.clip.empty() ? (samples_dir() / "obama/clip01.mp4").string() : o.clip;
   if (!fs::exists(clip)) throw std::runtime_error(clip + ": no such clip (use --clip)");
-  const fs::path dir = fs::temp_directory_path() / ("persona-bench-" + std::to_string(::getpid()));
-  fs::create_directories(dir);
+  const TempDir dir("bench");
   const std::string out = (dir / "out.mp4").string();
-  const std::string self = fs::read_symlink("/proc/self/exe").string();
-  std::string ffmpeg = "ffmpeg -nostdin -v error -y -i " + quoted(clip) + " -c:v libx264 -preset " +
-                       cfg.string("encode.preset") + " -crf " +
-                       std::to_string(cfg.integer("encode.crf", 0, 51));
-  if (!cfg.string("encode.tune").empty()) ffmpeg += " -tune " + cfg.string("encode.tune");
-  ffmpeg += " -c:a copy " + quoted(out);
-  std::string persona = quoted(self) + " run --mode passthrough -i " + quoted(clip) + " -o " +
-                        quoted(out) + " 2>/dev/null";
-  for (const auto& f : o.config.files) persona += " --config " + quoted(f);
-  for (const auto& s : o.config.sets) persona += " --set " + quoted(s);
-
-  std::vector<double> t_ffmpeg, t_persona;
-  seconds_of(ffmpeg);  // warm the page cache and the dynamic loader
-  for (int i = 0; i < o.runs; ++i) {
-    t_ffmpeg.push_back(seconds_of(ffmpeg));
-    t_persona.push_back(seconds_of(persona));
-  }
-  fs::remove_all(dir);
-  const double mf = median(t_ffmpeg), mp = median(t_persona);
-  std::printf("clip %s, %d runs each, medians\n", clip.c_str(), o.runs);
-  std::printf("  ffmpeg transcode     %.3f s\n", mf);
-  std::printf("  persona passthrough  %.3f s\n", mp);
-  std::printf("  ratio                %.3f (target <= 1.15)\n", mp / mf);
+  const WallTimes t = alternate(
+      ffmpeg_transcode(cfg, clip, out),
+      persona_command(o.config, "run --mode passthrough -i " + quoted(clip) + " -o " + quoted(out)),
+      o.runs);
+  std::printf("clip %s, %d runs each, medians (load average %.2f)\n", clip.c_str(), o.runs,
+              load_average());
+  std::printf("  ffmpeg transcode     %.3f s\n", t.ffmpeg);
+  std::printf("  persona passthrough  %.3f s\n", t.persona);
+  std::printf("  ratio                %.3f (target <= 1.15)\n", t.persona / t.ffmpeg);
   const int in_flight = static_cast<int>(cfg.integer("run.max_in_flight", 1, 64));
   const Percentiles g = graph_latency(in_flight);
   std::printf(
@@ -104,12 +166,215 @@ void bench_io(const BenchOptions& o) {
       in_flight, g.p50, g.p99);
 }
 
+// ---- persona bench [all] ------------------------------------------------------------
+
+json timing(const std::vector<double>& ms) {
+  const Percentiles p = percentiles(ms);
+  return {{"median_ms", p.p50}, {"p99_ms", p.p99}};
+}
+
+/// (a) A sample model built as `persona build` builds it (all cores), timed per stage.
+json bench_build(const std::string& name, const fs::path& input, const fs::path& out,
+                 const Config& cfg) {
+  std::fprintf(stderr, "persona bench: building the %s model from %s\n", name.c_str(),
+               input.c_str());
+  const auto t0 = Clock::now();
+  const BuiltModel b = build_model({input}, cfg, out.string());
+  io::write_model(b.model, out);
+  const double s = seconds_since(t0);
+  return {{"input", input.string()},           {"photos", b.photos},
+          {"accepted", b.model.photos.size()}, {"seconds", s},
+          {"photos_per_s", b.photos / s},      {"detect_seconds", b.detect_seconds},
+          {"stage_seconds", b.stage_seconds}};
+}
+
+/// (b) The puppet stages run serially, in process, on one thread, over the frames of `clip`
+/// (`label` names it in the report).
+json bench_stages(const fs::path& puppet, const fs::path& driver_model, const std::string& clip,
+                  const std::string& label, const Config& cfg) {
+  const std::unique_ptr<PuppetModels> models = load_puppet_models(puppet, driver_model, clip, cfg);
+  const tbb::global_control one_thread(tbb::global_control::max_allowed_parallelism, 1);
+  const int cv_threads = cv::getNumThreads();
+  cv::setNumThreads(1);
+  std::vector<std::unique_ptr<Stage>> stages = puppet_stages("mesh", *models, cfg);
+  io::VideoReader reader(clip);
+  FrameFormat format{reader.info().width, reader.info().height, reader.info().fps};
+  for (auto& s : stages) format = s->configure(format);
+  std::vector<std::vector<double>> ms(stages.size());
+  std::vector<double> online;
+  cv::Mat image;
+  for (int i = 0; reader.read(image); ++i) {
+    FrameRecord r;
+    r.index = i;
+    r.image = image;
+    r.arrival = FrameClock::now();
+    double sum = 0;
+    for (size_t k = 0; k < stages.size(); ++k) {
+      const auto t0 = Clock::now();
+      stages[k]->process(r);
+      ms[k].push_back(1e3 * seconds_since(t0));
+      if (std::count(kOnlineStages.begin(), kOnlineStages.end(), stages[k]->name()))
+        sum += ms[k].back();
+    }
+    online.push_back(sum);
+  }
+  cv::setNumThreads(cv_threads);
+  json j = {{"clip", label}, {"frames", online.size()}, {"threads", 1}};
+  for (size_t k = 0; k < stages.size(); ++k) j["per_stage"][stages[k]->name()] = timing(ms[k]);
+  j["online"] = timing(online);
+  j["online"]["stages"] = kOnlineStages;
+  return j;
+}
+
+/// (c, d) `persona run --mode mesh` end to end against the ffmpeg transcode of the clip.
+json bench_run(const AllOptions& o, const Config& cfg, const std::string& clip,
+               const std::string& label, const fs::path& puppet, const fs::path& driver_model,
+               const TempDir& dir) {
+  const io::VideoReader reader(clip);
+  const io::VideoInfo& info = reader.info();
+  const std::string out = (dir / "run.mp4").string(), stats = (dir / "run.json").string();
+  std::vector<double> fps, p50, p95, p99;
+  const WallTimes t = alternate(
+      ffmpeg_transcode(cfg, clip, out),
+      persona_command(o.config, "run --mode mesh -i " + quoted(clip) + " -o " + quoted(out) +
+                                    " --puppet " + quoted(puppet) + " --driver-model " +
+                                    quoted(driver_model) + " --stats " + quoted(stats)),
+      o.runs, [&] {
+        std::ifstream f(stats);
+        const json s = json::parse(f);
+        fps.push_back(s["fps"]);
+        p50.push_back(s["latency_ms"]["p50"]);
+        p95.push_back(s["latency_ms"]["p95"]);
+        p99.push_back(s["latency_ms"]["p99"]);
+      });
+  return {{"clip", label},
+          {"width", info.width},
+          {"height", info.height},
+          {"frames", info.frame_count},
+          {"runs", o.runs},
+          {"fps", median(fps)},
+          {"latency_ms", {{"p50", median(p50)}, {"p95", median(p95)}, {"p99", median(p99)}}},
+          {"seconds", t.persona},
+          {"ffmpeg_seconds", t.ffmpeg},
+          {"ratio_to_ffmpeg", t.persona / t.ffmpeg}};
+}
+
+/// The first `frames` frames of `clip` (re-encoded: a cut must start on a decodable frame).
+std::string cut(const std::string& clip, int frames, const fs::path& out) {
+  seconds_of("ffmpeg -nostdin -v error -y -i " + quoted(clip) + " -frames:v " +
+             std::to_string(frames) + " -an -c:v libx264 -preset veryfast -crf 16 " +
+             quoted(out.string()));
+  return out.string();
+}
+
+void print_table(const json& j) {
+  std::printf("persona bench (load average %.2f at start, %.2f at end)\n",
+              j["load_average"]["start"].get<double>(), j["load_average"]["end"].get<double>());
+  for (const auto& [name, b] : j["build"].items())
+    std::printf("  build %-7s %6.1f s  %5.1f photos/s  (%d photos, detect %.1f s)\n", name.c_str(),
+                b["seconds"].get<double>(), b["photos_per_s"].get<double>(), b["photos"].get<int>(),
+                b["detect_seconds"].get<double>());
+  const json& s = j["stages"];
+  std::printf("  stages on one thread, %d frames of %s:\n", s["frames"].get<int>(),
+              s["clip"].get<std::string>().c_str());
+  for (const auto& [name, t] : s["per_stage"].items())
+    std::printf("    %-12s median %7.2f ms  p99 %7.2f ms\n", name.c_str(),
+                t["median_ms"].get<double>(), t["p99_ms"].get<double>());
+  const json& p = j["paper"];
+  std::printf(
+      "    track+pose+driver_flow+transfer  median %.2f ms  p99 %.2f ms  (target <= %.0f "
+      "ms; paper %.0f ms, %.0f ms of it ROF)\n",
+      s["online"]["median_ms"].get<double>(), s["online"]["p99_ms"].get<double>(),
+      j["targets"]["online_ms"].get<double>(), p["mesh_ms"].get<double>(),
+      p["rof_ms"].get<double>());
+  std::printf(
+      "    render median %.2f ms (texture + render target <= %.0f ms; paper texture %.0f "
+      "ms)\n",
+      s["per_stage"]["render"]["median_ms"].get<double>(),
+      j["targets"]["texture_render_ms"].get<double>(), p["texture_ms"].get<double>());
+  for (const auto& [name, r] : j["end_to_end"].items())
+    std::printf(
+        "  run --mode mesh %dx%d, %lld frames: %.1f fps, latency p50 %.1f p95 %.1f p99 "
+        "%.1f ms; %.2f s vs ffmpeg %.2f s = %.2fx\n",
+        r["width"].get<int>(), r["height"].get<int>(), r["frames"].get<long long>(),
+        r["fps"].get<double>(), r["latency_ms"]["p50"].get<double>(),
+        r["latency_ms"]["p95"].get<double>(), r["latency_ms"]["p99"].get<double>(),
+        r["seconds"].get<double>(), r["ffmpeg_seconds"].get<double>(),
+        r["ratio_to_ffmpeg"].get<double>());
+}
+
+void bench_all(const AllOptions& o) {
+  const Config cfg = o.config.load();
+  const int quick_frames = static_cast<int>(cfg.integer("bench.quick_frames", 2, 100000));
+  const TempDir dir("bench");
+  json j;
+  j["load_average"]["start"] = load_average();
+  j["quick"] = o.quick;
+  j["paper"] = {
+      {"mesh_ms", kPaperMeshMs}, {"rof_ms", kPaperRofMs}, {"texture_ms", kPaperTextureMs}};
+  j["targets"] = {{"online_ms", kTargetOnlineMs}, {"texture_render_ms", kTargetTextureRenderMs}};
+
+  // The Obama collection is the puppet, the AOC clip the driver (and, for the HD run, the
+  // other way round); a model not given is built from the samples, and timed.
+  j["build"] = json::object();
+  fs::path puppet = o.puppet, driver_model = o.driver_model;
+  if (puppet.empty()) {
+    puppet = dir / "obama.persona";
+    j["build"]["obama"] = bench_build("obama", samples_dir() / "obama", puppet, cfg);
+  }
+  if (driver_model.empty()) {
+    driver_model = dir / "aoc.persona";
+    j["build"]["aoc"] = bench_build("aoc", samples_dir() / "aoc/aoc.mp4", driver_model, cfg);
+  }
+
+  const std::string sd_clip = (samples_dir() / "aoc/aoc.mp4").string();
+  const std::string hd_clip = (samples_dir() / "obama/clip01.mp4").string();
+  const std::string sd = o.quick ? cut(sd_clip, quick_frames, dir / "sd.mp4") : sd_clip;
+  const std::string hd = o.quick ? cut(hd_clip, quick_frames, dir / "hd.mp4") : hd_clip;
+  std::fprintf(stderr, "persona bench: the puppet stages on one thread\n");
+  j["stages"] = bench_stages(puppet, driver_model, sd, sd_clip, cfg);
+  std::fprintf(stderr, "persona bench: persona run --mode mesh against ffmpeg\n");
+  j["end_to_end"]["sd"] = bench_run(o, cfg, sd, sd_clip, puppet, driver_model, dir);
+  j["end_to_end"]["hd"] = bench_run(o, cfg, hd, hd_clip, driver_model, puppet, dir);
+  j["load_average"]["end"] = load_average();
+
+  print_table(j);
+  if (!o.json_path.empty()) {
+    std::ofstream f(o.json_path);
+    f << j.dump(2) << "\n";
+    if (!f) throw std::runtime_error(o.json_path.string() + ": cannot write the benchmark");
+  }
+}
+
+void add_all_options(CLI::App& cmd, AllOptions& o) {
+  cmd.add_option("--puppet", o.puppet, "Puppet model (default: built from samples/obama, timed)")
+      ->check(CLI::ExistingFile);
+  cmd.add_option("--driver-model", o.driver_model,
+                 "Driver model of samples/aoc/aoc.mp4 (default: built from it, timed)")
+      ->check(CLI::ExistingFile);
+  cmd.add_option("--json", o.json_path, "Write every figure as JSON to this file");
+  cmd.add_option("--runs", o.runs, "Runs of each end-to-end command (the median counts)")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 100));
+  cmd.add_flag("--quick", o.quick, "Only the first bench.quick_frames frames of each clip");
+  add_config_options(cmd, o.config);
+}
+
 }  // namespace
 
 void add_bench_command(CLI::App& app) {
-  CLI::App* bench = app.add_subcommand("bench", "Standard speed measurements");
-  bench->require_subcommand(1);
-  auto o = std::make_shared<BenchOptions>();
+  CLI::App* bench = app.add_subcommand("bench", "Standard speed measurements (all, or io)");
+  bench->require_subcommand(0, 1);
+  auto a = std::make_shared<AllOptions>();
+  add_all_options(*bench, *a);
+  CLI::App* all = bench->add_subcommand("all", "Build times, stages on one core, mesh runs");
+  add_all_options(*all, *a);
+  all->callback([a] { bench_all(*a); });
+  bench->callback([a, bench] {
+    if (bench->get_subcommands().empty()) bench_all(*a);
+  });
+
+  auto o = std::make_shared<IoOptions>();
   CLI::App* io = bench->add_subcommand("io", "Pass-through cost against a plain ffmpeg transcode");
   io->add_option("--clip", o->clip, "Clip to transcode (default: samples/obama/clip01.mp4)")
       ->check(CLI::ExistingFile);
