@@ -25,7 +25,7 @@ TEST_CASE("persona bench --quick writes every documented figure", "[integration]
   INFO(r.output);
   REQUIRE(r.exit_code == 0);
   const auto j = nlohmann::json::parse(std::ifstream(json));
-  fs::remove(json);
+  fs::remove_all(dir);
   for (const char* key :
        {"/load_average/start", "/load_average/end", "/paper/mesh_ms", "/paper/rof_ms",
         "/paper/texture_ms", "/targets/online_ms", "/targets/texture_render_ms",
