@@ -16,8 +16,7 @@ namespace fs = std::filesystem;
 
 TEST_CASE("persona bench --quick writes every documented figure", "[integration][bench]") {
   const fs::path models = PERSONA_TEST_MODELS_DIR;
-  const fs::path json =
-      fs::temp_directory_path() / ("persona_bench_" + std::to_string(::getpid()) + ".json");
+  const fs::path dir = fresh_dir("bench"), json = dir / "bench.json";
   const auto r = run_command(persona_cmd("bench --quick --runs 1 --puppet '" +
                                          (models / "obama.persona").string() +
                                          "' --driver-model '" + (models / "aoc.persona").string() +
