@@ -6,6 +6,7 @@
 #include "filters/driver_flow.hpp"
 #include "filters/mesh_render.hpp"
 #include "filters/pose.hpp"
+#include "filters/synthetic_mark.hpp"
 #include "filters/track.hpp"
 #include "filters/transfer.hpp"
 #include "io/model_cache.hpp"
@@ -50,6 +51,8 @@ std::vector<std::unique_ptr<Stage>> puppet_stages(const std::string& mode, const
   stages.push_back(std::make_unique<TransferStage>(
       m.driver, m.puppet, TransferParams::from_config(cfg, m.puppet.grid), corr));
   stages.push_back(std::make_unique<MeshRenderStage>(m.puppet, m.driver, no_face_policy(cfg)));
+  if (cfg.boolean("run.visible_mark"))
+    stages.push_back(std::make_unique<SyntheticMarkStage>(cfg.string("run.mark_text")));
   return stages;
 }
 

@@ -42,18 +42,21 @@ TEST_CASE("run --mode mesh: every frame out, the puppet drawn over the driver's 
   io::VideoReader driver(kClip), out((dir / "out.mp4").string());
   cv::Mat a, b;
   int frames = 0;
-  double face_diff = 0, corner_diff = 0;
+  double face_diff = 0, corner_diff = 0, mark_diff = 0;
   while (driver.read(a) && out.read(b)) {
     cv::Mat d;
     cv::absdiff(a, b, d);
     face_diff += cv::mean(d(cv::Rect(206, 206, 100, 100)))[0];  // the middle of the face
     corner_diff += cv::mean(d(cv::Rect(0, 0, 60, 60)))[0];     // the flag behind her
+    mark_diff += cv::mean(d(cv::Rect(470, 492, 30, 10)))[0];   // the label's box
     ++frames;
   }
   CHECK(frames == 200);
   INFO("mean abs difference: face " << face_diff / frames << ", corner " << corner_diff / frames);
   CHECK(face_diff / frames > 20);
   CHECK(corner_diff / frames < 3);
+  // The visible "synthetic" label, bottom right, darkens the corner it sits in.
+  CHECK(mark_diff / frames > 30);
   fs::remove_all(dir);
 }
 
