@@ -57,15 +57,3 @@ add_dependencies(test_v4l2 persona)
 add_test(NAME v4l2_guest
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/v4l2/run_in_guest.sh ${CMAKE_SOURCE_DIR} $<TARGET_FILE:test_v4l2>)
 set_tests_properties(v4l2_guest PROPERTIES LABELS v4l2 SKIP_RETURN_CODE 77 TIMEOUT 900)
-
-# Real V4L2 devices: test_v4l2 runs once inside ../shared/tools/v4l2vm's qemu guest (one boot
-# for all [v4l2] cases; skipped, exit 77, where the tool is absent).
-file(GLOB V4L2_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/v4l2/test_*.cpp)
-add_executable(test_v4l2 ${V4L2_TESTS})
-target_include_directories(test_v4l2 PRIVATE ${CMAKE_SOURCE_DIR})
-target_link_libraries(test_v4l2 PRIVATE persona_io Catch2::Catch2WithMain persona_warnings)
-target_compile_definitions(test_v4l2 PRIVATE ${PERSONA_TEST_DEFS})
-add_dependencies(test_v4l2 persona)
-add_test(NAME v4l2_guest
-  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/v4l2/run_in_guest.sh ${CMAKE_SOURCE_DIR} $<TARGET_FILE:test_v4l2>)
-set_tests_properties(v4l2_guest PROPERTIES LABELS v4l2 SKIP_RETURN_CODE 77 TIMEOUT 900)
