@@ -1,5 +1,6 @@
 #include "io/v4l2/v4l2_capture.hpp"
 
+#include <algorithm>
 #include <cerrno>
 #include <cmath>
 #include <cstring>
@@ -139,13 +140,17 @@ bool V4l2Capture::read(cv::Mat& bgr, std::chrono::steady_clock::time_point& time
     if (xioctl(fd_, VIDIOC_DQBUF, &b) == 0) break;
     if (errno != EAGAIN) fail("cannot dequeue a frame");
   }
+  // The kernel's capture time, unless the driver stamps a time still ahead of the dequeue
+  // (vivid stamps when a frame is due, not when it was filled): a frame cannot arrive
+  // after it was handed over.
+  const auto dequeued = std::chrono::steady_clock::now();
   const bool monotonic =
       (b.flags & V4L2_BUF_FLAG_TIMESTAMP_MASK) == V4L2_BUF_FLAG_TIMESTAMP_MONOTONIC;
-  timestamp =
-      monotonic
-          ? std::chrono::steady_clock::time_point(std::chrono::seconds(b.timestamp.tv_sec) +
-                                                  std::chrono::microseconds(b.timestamp.tv_usec))
-          : std::chrono::steady_clock::now();
+  const auto stamped = std::chrono::steady_clock::time_point(
+      std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+          std::chrono::seconds(b.timestamp.tv_sec) +
+          std::chrono::microseconds(b.timestamp.tv_usec)));
+  timestamp = monotonic ? std::min(stamped, dequeued) : dequeued;
   wrap_v4l2_buffer(static_cast<std::uint8_t*>(buffers_[b.index].data), fourcc_, format_.width,
                    format_.height, bytes_per_line_, *wrapped_);
   to_bgr_.convert(*wrapped_, bgr);

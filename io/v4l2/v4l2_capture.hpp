@@ -41,8 +41,9 @@ class V4l2Capture {
   const CaptureFormat& format() const { return format_; }
 
   /// Waits for the next frame: BGR8 into `bgr`, the kernel's capture time (CLOCK_MONOTONIC,
-  /// steady_clock's) into `timestamp`. Returns false when `stop` turned true while
-  /// waiting. Throws when the device fails or disappears ("DEVICE: device disconnected").
+  /// steady_clock's; never later than the dequeue) into `timestamp`. Returns false when `stop`
+  /// turned true while waiting. Throws when the device fails or disappears ("DEVICE: device
+  /// disconnected").
   bool read(cv::Mat& bgr, std::chrono::steady_clock::time_point& timestamp,
             const std::function<bool()>& stop);
 

@@ -95,13 +95,29 @@ cv::Mat round_trip(const cv::Mat& bgr, const std::string& fourcc) {
   return out;
 }
 
-// Shell lines that wait (at most 120 s) until `persona run` writing `out` has written its
-// first frames: under emulation, loading the executable alone takes seconds, and a signal
-// sent before its handler is installed would be lost.
+// Shell lines that wait (at most ~2 min) until `persona run` writing `out` has started
+// (its temporary file holds the header): under emulation, loading the executable alone
+// takes seconds, and a signal sent before its handler is installed would be lost.
 std::string wait_for_output(const std::string& out) {
   const std::filesystem::path p(out);
-  return "for i in $(seq 600); do [ -n \"$(find '" + p.parent_path().string() + "' -name '." +
-         p.filename().string() + ".tmp-*' -size +20k)\" ] && break; sleep 0.2; done; ";
+  const std::string temp = (p.parent_path() / ("." + p.filename().string() + ".tmp-")).string();
+  return "for i in $(seq 600); do for f in '" + temp +
+         "'*; do [ -s \"$f\" ] && break 2; done; "
+         "sleep 0.2; done; ";
+}
+
+// Every frame decodes without an error and the frames' times increase. (ffmpeg -f null is
+// no judge here: it forces a camera's irregular times onto its own tick and complains.)
+bool plays(const std::string& file) {
+  const std::string err = output_of(
+      "ffprobe -v error -count_frames -show_entries "
+      "stream=nb_read_frames -of csv=p=0 '" +
+      file + "' 2>&1 >/dev/null");
+  UNSCOPED_INFO(err);
+  const auto pts = video_pts(file);
+  for (std::size_t i = 1; i < pts.size(); ++i)
+    if (!(std::stod(pts[i]) > std::stod(pts[i - 1]))) return false;
+  return err.empty() && !pts.empty();
 }
 
 nlohmann::json read_json(const std::string& path) {
@@ -190,7 +206,7 @@ TEST_CASE("persona run from the camera, then SIGINT: a playable file and its sta
   const std::string out = dir / "cam.mp4", stats = dir / "cam.json";
   REQUIRE(sh("'" + kExe + "' run -i /dev/video0 -o '" + out +
              "' --video-size 640x360 --framerate 30 --stats '" + stats + "'" + kFast +
-             " & pid=$!; " + wait_for_output(out) + "sleep 2; kill -INT $pid; wait $pid") == 0);
+             " & pid=$!; " + wait_for_output(out) + "sleep 3; kill -INT $pid; wait $pid") == 0);
   const auto j = read_json(stats);
   const auto frames = video_pts(out).size();
   REQUIRE(frames > 10);
@@ -200,7 +216,7 @@ TEST_CASE("persona run from the camera, then SIGINT: a playable file and its sta
   REQUIRE(j["latency_ms"]["max"] < 10000);
   REQUIRE(!j["stages"].contains("capture"));  // waiting for the camera is not a cost
   REQUIRE(probe(out, "v:0", "width,height") == "640,360");
-  REQUIRE(output_of("ffmpeg -nostdin -v error -i '" + out + "' -f null - 2>&1") == "");
+  REQUIRE(plays(out));
 }
 
 TEST_CASE("persona run into v4l2loopback: a reader sees the clip's frames", "[v4l2]") {
@@ -254,12 +270,12 @@ TEST_CASE("the camera vanishing mid-run ends it with a clear message and a final
   const std::string err = output_of(
       "'" + kExe + "' run -i /dev/video0 -o '" + out + "' --video-size 640x360 --stats '" + stats +
       "'" + kFast + " 2>&1 & pid=$!; " + wait_for_output(out) +
-      "sleep 2; echo vivid.0 > /sys/bus/platform/drivers/vivid/unbind; wait $pid; echo \"rc=$?\"");
+      "sleep 3; echo vivid.0 > /sys/bus/platform/drivers/vivid/unbind; wait $pid; echo \"rc=$?\"");
   INFO(err);
   REQUIRE(err.find("persona: /dev/video0: device disconnected") != std::string::npos);
   REQUIRE(err.find("rc=1") != std::string::npos);
   const auto frames = video_pts(out).size();
   REQUIRE(frames > 5);
   REQUIRE(read_json(stats)["frames_out"] == frames);
-  REQUIRE(output_of("ffmpeg -nostdin -v error -i '" + out + "' -f null - 2>&1") == "");
+  REQUIRE(plays(out));
 }
