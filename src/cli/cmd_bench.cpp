@@ -234,6 +234,7 @@ json bench_run(const AllOptions& o, const Config& cfg, const std::string& clip,
   const io::VideoInfo& info = reader.info();
   const std::string out = (dir / "run.mp4").string(), stats = (dir / "run.json").string();
   std::vector<double> fps, p50, p95, p99;
+  long frames = 0;
   const WallTimes t = alternate(
       ffmpeg_transcode(cfg, clip, out),
       persona_command(o.config, "run --mode mesh -i " + quoted(clip) + " -o " + quoted(out) +
@@ -242,6 +243,7 @@ json bench_run(const AllOptions& o, const Config& cfg, const std::string& clip,
       o.runs, [&] {
         std::ifstream f(stats);
         const json s = json::parse(f);
+        frames = s["frames_out"];
         fps.push_back(s["fps"]);
         p50.push_back(s["latency_ms"]["p50"]);
         p95.push_back(s["latency_ms"]["p95"]);
@@ -250,7 +252,7 @@ json bench_run(const AllOptions& o, const Config& cfg, const std::string& clip,
   return {{"clip", label},
           {"width", info.width},
           {"height", info.height},
-          {"frames", info.frame_count},
+          {"frames", frames},
           {"runs", o.runs},
           {"fps", median(fps)},
           {"latency_ms", {{"p50", median(p50)}, {"p95", median(p95)}, {"p99", median(p99)}}},
