@@ -1,7 +1,6 @@
 #include "io/media/media_writer.hpp"
 
 #include <cstdio>
-#include <map>
 #include <mutex>
 #include <optional>
 #include <stdexcept>
@@ -11,6 +10,7 @@ extern "C" {
 }
 
 #include "io/atomic_file.hpp"
+#include "io/media/audio_transcoder.hpp"
 #include "io/media/picture_convert.hpp"
 
 namespace persona::io {
@@ -78,7 +78,12 @@ struct MediaWriter::Impl {
   AVFormatContext* oc = nullptr;
   CodecContextPtr enc;
   AVStream* video_out = nullptr;
-  std::map<const AVStream*, AVStream*> audio_map;  // input stream -> output stream
+  struct Audio {
+    const AVStream* in;
+    AVStream* out;
+    std::unique_ptr<AudioTranscoder> transcoder;  // null: packets are copied
+  };
+  std::vector<Audio> audio;
   std::unique_ptr<FrameFromBgr> from_bgr;
   FramePtr frame = make_frame();
   PacketPtr packet = make_packet();
@@ -102,6 +107,17 @@ struct MediaWriter::Impl {
       std::lock_guard lock(mux_mutex);
       av_check(av_interleaved_write_frame(oc, packet.get()), url, "cannot write video");
     }
+  }
+
+  // Muxes an audio packet given in `time_base` (the caller's packet is left alone).
+  void mux_audio(const AVPacket& p, AVRational time_base, const AVStream& out) {
+    PacketPtr copy = make_packet();
+    av_check(av_packet_ref(copy.get(), &p), url, "audio packet");
+    av_packet_rescale_ts(copy.get(), time_base, out.time_base);
+    copy->stream_index = out.index;
+    copy->pos = -1;
+    std::lock_guard lock(mux_mutex);
+    av_check(av_interleaved_write_frame(oc, copy.get()), url, "cannot write audio");
   }
 };
 
@@ -149,20 +165,35 @@ MediaWriter::MediaWriter(const std::string& url, const std::string& format,
            "video stream parameters");
 
   for (const AVStream* in : audio) {
-    if (avformat_query_codec(ofmt, in->codecpar->codec_id, FF_COMPLIANCE_NORMAL) != 1) {
-      // y4m and raw video carry no audio at all: nothing worth a warning.
-      if (ofmt->audio_codec != AV_CODEC_ID_NONE)
-        std::fprintf(stderr, "persona: %s: the %s container cannot hold %s audio; dropped\n",
-                     url.c_str(), ofmt->name, avcodec_get_name(in->codecpar->codec_id));
+    // y4m and raw video carry no audio at all: nothing worth a warning.
+    if (ofmt->audio_codec == AV_CODEC_ID_NONE) continue;
+    const AVCodecID id = in->codecpar->codec_id;
+    const bool copy = avformat_query_codec(ofmt, id, FF_COMPLIANCE_NORMAL) == 1;
+    // Else the container's own audio codec (webm: Opus through libopus where it is built in).
+    const AVCodec* encoder = copy ? nullptr : avcodec_find_encoder(ofmt->audio_codec);
+    if (!copy && !encoder) {
+      std::fprintf(stderr, "persona: %s: the %s container cannot hold %s audio; dropped\n",
+                   url.c_str(), ofmt->name, avcodec_get_name(id));
       continue;
     }
     AVStream* out = avformat_new_stream(m.oc, nullptr);
     if (!out) throw std::bad_alloc();
-    av_check(avcodec_parameters_copy(out->codecpar, in->codecpar), url, "audio stream");
-    out->codecpar->codec_tag = 0;
-    out->time_base = in->time_base;
     av_dict_copy(&out->metadata, in->metadata, 0);
-    m.audio_map[in] = out;
+    if (copy) {
+      av_check(avcodec_parameters_copy(out->codecpar, in->codecpar), url, "audio stream");
+      out->codecpar->codec_tag = 0;
+      out->time_base = in->time_base;
+      m.audio.push_back({in, out, nullptr});
+      continue;
+    }
+    auto transcoder = std::make_unique<AudioTranscoder>(
+        *in, *encoder, (ofmt->flags & AVFMT_GLOBALHEADER) != 0, url);
+    av_check(avcodec_parameters_from_context(out->codecpar, &transcoder->encoder()), url,
+             "audio stream");
+    out->time_base = transcoder->encoder().time_base;
+    std::fprintf(stderr, "persona: %s: the %s container cannot hold %s audio; re-encoded as %s\n",
+                 url.c_str(), ofmt->name, avcodec_get_name(id), encoder->name);
+    m.audio.push_back({in, out, std::move(transcoder)});
   }
 
   av_dict_set(&m.oc->metadata, "comment", "Synthetic media made by persona", 0);
@@ -189,23 +220,23 @@ void MediaWriter::write_video(const cv::Mat& bgr, std::int64_t pts) {
 
 void MediaWriter::write_audio(const AVPacket& packet) {
   Impl& m = *impl_;
-  AVStream* out = nullptr;
-  const AVStream* source = nullptr;
-  for (const auto& [i, o] : m.audio_map)
-    if (i->index == packet.stream_index) source = i, out = o;
-  if (!out) return;  // a stream the container cannot hold
-  PacketPtr copy = make_packet();
-  av_check(av_packet_ref(copy.get(), &packet), m.url, "audio packet");
-  av_packet_rescale_ts(copy.get(), source->time_base, out->time_base);
-  copy->stream_index = out->index;
-  copy->pos = -1;
-  std::lock_guard lock(m.mux_mutex);
-  av_check(av_interleaved_write_frame(m.oc, copy.get()), m.url, "cannot write audio");
+  for (Impl::Audio& a : m.audio) {
+    if (a.in->index != packet.stream_index) continue;
+    if (!a.transcoder) return m.mux_audio(packet, a.in->time_base, *a.out);
+    // Called from one thread at a time (the reader's), so the transcoder needs no lock.
+    a.transcoder->transcode(
+        &packet, [&](AVPacket& p) { m.mux_audio(p, a.transcoder->encoder().time_base, *a.out); });
+    return;
+  }
 }
 
 void MediaWriter::finish() {
   Impl& m = *impl_;
   m.encode(nullptr);
+  for (Impl::Audio& a : m.audio)
+    if (a.transcoder)
+      a.transcoder->transcode(
+          nullptr, [&](AVPacket& p) { m.mux_audio(p, a.transcoder->encoder().time_base, *a.out); });
   {
     std::lock_guard lock(m.mux_mutex);
     av_check(av_write_trailer(m.oc), m.url, "cannot finish the file");

@@ -1,5 +1,6 @@
 // The encoding half of `persona run`: BGR8 frames with their pts -> encoder -> muxer,
-// with the input's audio packets copied alongside. A file is written under a temporary
+// with the input's audio packets copied alongside (re-encoded where the container cannot
+// hold their codec). A file is written under a temporary
 // name in its folder and renamed by finish(), so the final name only ever holds a
 // complete, playable file. Every output is labelled as synthetic media.
 #pragma once
@@ -38,8 +39,8 @@ class MediaWriter {
  public:
   /// `url`: a file (container from its extension unless `format` names one: a libav
   /// muxer name, or "y4m"), or "-" for stdout (matroska unless `format` says otherwise).
-  /// `audio`: input streams whose packets write_audio() will copy; a container that
-  /// cannot hold one's codec drops it with a warning on stderr.
+  /// `audio`: input streams whose packets write_audio() will copy; where the container
+  /// cannot hold one's codec it is re-encoded to the container's own (a note on stderr).
   MediaWriter(const std::string& url, const std::string& format, const EncodeSettings& settings,
               const OutputVideo& video, const std::vector<const AVStream*>& audio);
   ~MediaWriter();  // without finish(): the temporary file is removed
@@ -48,8 +49,8 @@ class MediaWriter {
 
   /// Encodes one frame of the declared size; pts strictly increasing.
   void write_video(const cv::Mat& bgr, std::int64_t pts);
-  /// Copies a packet of one of the `audio` streams. Safe to call from another thread
-  /// than write_video (the muxer is locked).
+  /// Copies (or re-encodes) a packet of one of the `audio` streams. Safe to call from
+  /// another thread than write_video (the muxer is locked), but from one thread only.
   void write_audio(const AVPacket& packet);
   /// Drains the encoder, writes the trailer and gives the file its final name.
   void finish();

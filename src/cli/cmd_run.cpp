@@ -26,6 +26,8 @@ void add_run_command(CLI::App& app) {
   cmd->add_option("-f,--format", o->format,
                   "Output container: a libav muxer name, y4m or rawvideo (default: from the "
                   "name; matroska for '-')");
+  cmd->add_flag("--preview", o->preview,
+                "Show the output in a window (q, Esc or closing it stops the run like Ctrl-C)");
   cmd->add_option("--stats", o->stats, "Write the run's statistics as JSON to this file");
   cmd->add_option("--video-size", o->video_size,
                   "V4L2 camera size WxH (default: v4l2.width/height)");

@@ -1,6 +1,7 @@
 // persona run's pipeline: files, pipes and V4L2 devices in and out of the flow graph.
 #include <cstdio>
 #include <fstream>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <stdexcept>
@@ -11,6 +12,7 @@
 #include <unistd.h>
 
 #include "cli/interrupt.hpp"
+#include "cli/preview.hpp"
 #include "cli/puppet_stages.hpp"
 #include "cli/run_pipeline.hpp"
 #include "filters/passthrough.hpp"
@@ -68,7 +70,7 @@ struct Source {
   io::OutputVideo video;  // time base, rate and colours the output keeps
 
   Source(const std::string& url, const Config& cfg, const RunOptions& o,
-         const std::atomic<bool>& stop) {
+         std::function<bool()> stop) {
     if (is_v4l2_device(url)) {
       camera = std::make_unique<io::V4l2Capture>(url, capture_request(cfg, o));
       const io::CaptureFormat& f = camera->format();
@@ -78,8 +80,7 @@ struct Source {
       return;
     }
     media = std::make_unique<io::MediaInput>(
-        url, static_cast<int>(cfg.integer("run.decoder_threads", 0, 64)),
-        [&stop] { return stop.load(); });
+        url, static_cast<int>(cfg.integer("run.decoder_threads", 0, 64)), std::move(stop));
     const io::VideoInfo& info = media->info();
     const AVStream& s = media->video_stream();
     format = {info.width, info.height, info.fps};
@@ -90,11 +91,11 @@ struct Source {
         s.codecpar->color_range == AVCOL_RANGE_JPEG ? AVCOL_RANGE_JPEG : AVCOL_RANGE_MPEG;
   }
 
-  FrameSource pull(const std::atomic<bool>& stop) {
+  FrameSource pull(const std::function<bool()>& stop) {
     if (camera)
       return [this, &stop,
               first = std::optional<FrameClock::time_point>()](FrameRecord& r) mutable {
-        if (!camera->read(r.image, r.arrival, [&stop] { return stop.load(); })) return false;
+        if (!camera->read(r.image, r.arrival, stop)) return false;
         if (!first) first = r.arrival;
         r.pts = std::chrono::duration_cast<std::chrono::microseconds>(r.arrival - *first).count();
         return true;
@@ -187,11 +188,16 @@ void run_pipeline(const RunOptions& o) {
   const auto& stop = install_interrupt_handler();
   // Our messages name the file and the problem; libav's detail would repeat them.
   av_log_set_level(AV_LOG_FATAL);
+  std::optional<Preview> preview;  // opened once the output is, before the run
+  // A closed preview window stops the run as the first Ctrl-C does.
+  const std::function<bool()> stopping = [&stop, &preview] {
+    return stop.load() || (preview && preview->closed());
+  };
 
   // The models first: a bad model fails before any output exists.
   const std::unique_ptr<PuppetModels> models =
       is_puppet_mode(mode) ? load_puppet_models(o.puppet, o.driver_model, o.input, cfg) : nullptr;
-  Source source(o.input, cfg, o, stop);
+  Source source(o.input, cfg, o, stopping);
   const bool live = source.camera != nullptr;
   PipelineSettings settings;
   settings.policy = live ? SourcePolicy::live : SourcePolicy::file;
@@ -202,12 +208,26 @@ void run_pipeline(const RunOptions& o) {
   const FrameFormat out = pipeline.configure(source.format);
   Sink sink(o.output, cfg, o, out, source.video, source);
 
+  FrameSink write = sink.push();
+  if (o.preview) {
+    preview.emplace();
+    write = [write = std::move(write), &preview](const FrameRecord& r) {
+      write(r);
+      preview->show(r.image);
+    };
+  }
+
   StatusLine status;
   std::exception_ptr error;
+  const auto run = [&] {
+    pipeline.run(source.pull(stopping), write, stopping,
+                 [&status](const RunStats& s) { status.update(s); });
+  };
   try {
-    pipeline.run(
-        source.pull(stop), sink.push(), [&stop] { return stop.load(); },
-        [&status](const RunStats& s) { status.update(s); });
+    if (preview)
+      preview->run(run);
+    else
+      run();
   } catch (...) {
     error = std::current_exception();
   }
@@ -224,8 +244,11 @@ void run_pipeline(const RunOptions& o) {
     f << stats.to_json();
     if (!f) throw std::runtime_error(o.stats + ": cannot write the statistics");
   }
-  std::fprintf(stderr, "%s%s", stop ? "stopped by signal; output finalised\n" : "",
-               stats.summary().c_str());
+  const bool closed = preview && preview->closed();
+  const char* why = stop     ? "stopped by signal; output finalised\n"
+                    : closed ? "stopped: the preview was closed; output finalised\n"
+                             : "";
+  std::fprintf(stderr, "%s%s", why, stats.summary().c_str());
   if (error) std::rethrow_exception(error);
 }
 

@@ -14,12 +14,13 @@ struct RunOptions {
   std::string input, output, mode, format, stats, video_size, pixel_format;
   std::string puppet, driver_model;
   double framerate = 0;
+  bool preview = false;  // show the output in a window
   ConfigOptions config;
 };
 
 /// Streams o.input through the graph of o.mode to o.output; writes o.stats when given and
-/// the end-of-run summary on stderr. Throws on a bad input, model or output, and rethrows a
-/// failure of the run after the output is finalised.
+/// the end-of-run summary on stderr. Closing the preview window stops it as Ctrl-C does. Throws on
+/// a bad input, model or output, and rethrows a failure of the run after the output is finalised.
 void run_pipeline(const RunOptions& o);
 
 }  // namespace persona::cli

@@ -26,8 +26,18 @@ nlohmann::json read_json(const std::string& path) {
   return nlohmann::json::parse(f);
 }
 
+// The first audio stream's duration: the stream's own, or Matroska's DURATION tag (its
+// streams have no duration field).
 double audio_duration(const std::string& f) {
-  return std::atof(probe(f, "a:0", "duration").c_str());
+  const std::string d = probe(f, "a:0", "duration");
+  if (d != "N/A" && !d.empty()) return std::atof(d.c_str());
+  const std::string tag = output_of(
+      "ffprobe -v error -select_streams a:0 -show_entries "
+      "stream_tags=DURATION -of csv=p=0 '" +
+      f + "'");
+  int h = 0, m = 0;
+  double s = 0;
+  return std::sscanf(tag.c_str(), "%d:%d:%lf", &h, &m, &s) == 3 ? h * 3600 + m * 60 + s : -1;
 }
 
 void check_transcode(const std::string& input, double frame_s) {
@@ -64,6 +74,131 @@ TEST_CASE("passthrough keeps frames, pts, audio and quality: aoc (MPEG-4 + AAC)"
 TEST_CASE("passthrough keeps frames, pts, audio and quality: Obama clip (H.264 + AAC)",
           "[integration]") {
   check_transcode(kObama, 1 / 29.97);
+}
+
+TEST_CASE("audio the container cannot hold is re-encoded; audio it holds is copied",
+          "[integration]") {
+  TempDir dir;
+  SECTION("AAC into WebM: Opus or Vorbis, same duration within one frame") {
+    const std::string out = dir / "out.webm";
+    REQUIRE(sh(run_cmd(kAoc, out, "2>/dev/null")) == 0);
+    const std::string codec = probe(out, "a:0", "codec_name");
+    REQUIRE((codec == "opus" || codec == "vorbis"));
+    REQUIRE(std::abs(audio_duration(out) - audio_duration(kAoc)) <= 1 / 25.0);
+    REQUIRE(std::abs(std::atof(probe(out, "a:0", "start_time").c_str()) -
+                     std::atof(probe(kAoc, "a:0", "start_time").c_str())) <= 1 / 25.0);
+    REQUIRE(video_pts(out).size() == 200);
+    REQUIRE(output_of("ffmpeg -nostdin -v error -i '" + out + "' -f null - 2>&1") == "");
+  }
+  for (const char* ext : {"mp4", "mkv"}) {
+    SECTION(std::string("AAC into ") + ext + ": copied") {
+      const std::string out = dir / (std::string("out.") + ext);
+      REQUIRE(sh(run_cmd(kAoc, out, "2>/dev/null")) == 0);
+      // Copied packet for packet (Matroska's DURATION tag counts AAC's priming, so the
+      // packets are compared rather than the durations).
+      const std::string packets = "codec_name,nb_read_packets -count_packets";
+      REQUIRE(probe(out, "a:0", packets) == "aac,126");
+      REQUIRE(probe(kAoc, "a:0", packets) == "aac,126");
+    }
+  }
+}
+
+TEST_CASE("--preview without a display: one warning line and a normal run", "[integration]") {
+  TempDir dir;
+  const std::string out = dir / "out.mp4", stats = dir / "stats.json";
+  const std::string err = output_of(
+      "env -u DISPLAY -u WAYLAND_DISPLAY " +
+      run_cmd(kAoc, out, "--preview --stats '" + stats + "' 2>&1 >/dev/null; echo rc=$?"));
+  INFO(err);
+  const std::string warning = "persona run: --preview: no display, showing nothing\n";
+  REQUIRE(err.rfind(warning, 0) == 0);
+  REQUIRE(err.find("--preview", warning.size()) == std::string::npos);  // one line only
+  REQUIRE(err.find("rc=0") != std::string::npos);
+  const auto j = read_json(stats);
+  REQUIRE(j["frames_in"] == 200);
+  REQUIRE(j["frames_out"] == 200);
+  REQUIRE(video_pts(out).size() == 200);
+}
+
+namespace {
+
+// A private X server on :97 for the --preview tests, bounded by timeout and killed at the
+// end whatever happens; `ready` is false where Xvfb or xwininfo is not installed.
+struct Xvfb {
+  std::string pid;
+  bool ready = false;
+  Xvfb() {
+    if (sh("command -v Xvfb >/dev/null && command -v xwininfo >/dev/null") != 0) return;
+    pid = lines_of(output_of("timeout 120 Xvfb :97 -nolisten tcp >/dev/null 2>&1 & echo $!")).at(0);
+    ready = sh("for i in $(seq 100); do xwininfo -root -display :97 >/dev/null 2>&1 && exit 0; "
+               "sleep 0.05; done; exit 1") == 0;
+  }
+  ~Xvfb() {
+    if (!pid.empty()) sh("kill " + pid + " 2>/dev/null");
+  }
+};
+
+// Shell loop: waits while persona ($p) runs until the preview window appears; seen=1 then.
+const std::string kWaitForWindow =
+    "seen=0; while kill -0 $p 2>/dev/null; do xwininfo -root -tree -display :97 2>/dev/null | "
+    "grep -q '\"persona\"' && seen=1 && break; sleep 0.05; done; ";
+
+}  // namespace
+
+TEST_CASE("--preview on a display: a window named persona during the run", "[integration]") {
+  Xvfb x;
+  if (!x.ready) {
+    WARN("skipped: Xvfb or xwininfo is not installed (apt-get install xvfb x11-utils)");
+    return;
+  }
+  TempDir dir;
+  const std::string out = dir / "out.mp4", stats = dir / "stats.json";
+  // A slower preset makes the run last while the window is looked for.
+  const std::string result =
+      output_of("DISPLAY=:97 " + run_cmd(kAoc, out,
+                                         "--preview --set encode.preset=medium --stats '" + stats +
+                                             "' >/dev/null 2>&1 & p=$!; " + kWaitForWindow +
+                                             "wait $p; echo \"seen=$seen rc=$?\""));
+  REQUIRE(result == "seen=1 rc=0\n");
+  const auto j = read_json(stats);
+  REQUIRE(j["frames_out"] == 200);
+  REQUIRE(video_pts(out).size() == 200);
+}
+
+TEST_CASE("--preview: q in the window stops the run like the first Ctrl-C", "[integration]") {
+  Xvfb x;
+  // The key press goes through XTest (libxtst6 comes with x11-utils) from python3's ctypes.
+  if (!x.ready || sh("python3 -c 'import ctypes; ctypes.CDLL(\"libXtst.so.6\")' 2>/dev/null")) {
+    WARN("skipped: Xvfb, xwininfo, python3 or libXtst is not installed");
+    return;
+  }
+  TempDir dir;
+  const std::string in = dir / "long.mkv", out = dir / "out.mp4", stats = dir / "stats.json",
+                    press = dir / "press_q.py";
+  REQUIRE(sh("ffmpeg -nostdin -v error -f lavfi -i testsrc2=size=640x480:rate=30 -t 30 "
+             "-c:v libx264 -preset ultrafast '" +
+             in + "'") == 0);
+  std::ofstream(press) << "import ctypes\n"
+                          "x = ctypes.CDLL('libX11.so.6'); t = ctypes.CDLL('libXtst.so.6')\n"
+                          "x.XOpenDisplay.restype = ctypes.c_void_p\n"
+                          "x.XStringToKeysym.restype = ctypes.c_ulong\n"
+                          "d = ctypes.c_void_p(x.XOpenDisplay(b':97'))\n"
+                          "k = x.XKeysymToKeycode(d, x.XStringToKeysym(b'q'))\n"
+                          "t.XTestFakeKeyEvent(d, k, 1, 0); t.XTestFakeKeyEvent(d, k, 0, 0)\n"
+                          "x.XFlush(d)\n";
+  const std::string err = output_of(
+      "DISPLAY=:97 " + run_cmd(in, out,
+                               "--preview --set encode.preset=medium --stats '" + stats +
+                                   "' 2>&1 >/dev/null & p=$!; " + kWaitForWindow +
+                                   "sleep 0.5; python3 '" + press + "'; wait $p; echo rc=$?"));
+  INFO(err);
+  REQUIRE(err.find("stopped: the preview was closed; output finalised") != std::string::npos);
+  REQUIRE(err.find("rc=0") != std::string::npos);
+  const auto frames = video_pts(out).size();
+  REQUIRE(frames > 0);
+  REQUIRE(frames < 900);
+  REQUIRE(read_json(stats)["frames_out"] == frames);
+  REQUIRE(output_of("ffmpeg -nostdin -v error -i '" + out + "' -f null - 2>&1") == "");
 }
 
 TEST_CASE("stdin to stdout: matroska by default, y4m and rawvideo on request", "[integration]") {
