@@ -103,7 +103,7 @@ TEST_CASE("audio the container cannot hold is re-encoded; audio it holds is copi
   }
 }
 
-TEST_CASE("--preview without a display: one warning line and a normal run", "[integration]") {
+TEST_CASE("run --preview without a display: one warning line and a normal run", "[integration]") {
   TempDir dir;
   const std::string out = dir / "out.mp4", stats = dir / "stats.json";
   const std::string err = output_of(
@@ -145,7 +145,7 @@ const std::string kWaitForWindow =
 
 }  // namespace
 
-TEST_CASE("--preview on a display: a window named persona during the run", "[integration]") {
+TEST_CASE("run --preview on a display: a window named persona during the run", "[integration]") {
   Xvfb x;
   if (!x.ready) {
     WARN("skipped: Xvfb or xwininfo is not installed (apt-get install xvfb x11-utils)");
@@ -165,7 +165,7 @@ TEST_CASE("--preview on a display: a window named persona during the run", "[int
   REQUIRE(video_pts(out).size() == 200);
 }
 
-TEST_CASE("--preview: q in the window stops the run like the first Ctrl-C", "[integration]") {
+TEST_CASE("run --preview: q in the window stops the run like the first Ctrl-C", "[integration]") {
   Xvfb x;
   // The key press goes through XTest (libxtst6 comes with x11-utils) from python3's ctypes.
   if (!x.ready || sh("python3 -c 'import ctypes; ctypes.CDLL(\"libXtst.so.6\")' 2>/dev/null")) {
