@@ -10,7 +10,8 @@ void DriverFlowStage::process(FrameRecord& frame) {
     frame.driver_delta.release();
     return;
   }
-  frame.driver_delta = flow_.process(frame.image, frame.landmarks, *frame.pose, frame.camera).delta.clone();
+  frame.driver_delta =
+      flow_.process(frame.image, frame.landmarks, *frame.pose, frame.camera).delta.clone();
 }
 
 }  // namespace persona

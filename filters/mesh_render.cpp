@@ -8,7 +8,9 @@ namespace persona {
 
 NoFacePolicy no_face_policy(const Config& cfg) {
   const std::string p = cfg.choice("run.no_face", {"hold", "driver", "blank"});
-  return p == "hold" ? NoFacePolicy::hold : p == "driver" ? NoFacePolicy::driver : NoFacePolicy::blank;
+  return p == "hold"     ? NoFacePolicy::hold
+         : p == "driver" ? NoFacePolicy::driver
+                         : NoFacePolicy::blank;
 }
 
 cv::Mat3f grid_point_normals(const cv::Mat3f& points) {

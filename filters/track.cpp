@@ -42,13 +42,14 @@ FrameFormat TrackStage::configure(const FrameFormat& input) {
 }
 
 std::optional<std::vector<cv::Point2f>> TrackStage::detect_and_fit(const cv::Mat1b& gray,
-                                                                    const cv::Rect& area,
-                                                                    int max_side) {
+                                                                   const cv::Rect& area,
+                                                                   int max_side) {
   auto boxes = detector_.detect(gray(area), max_side);
   if (boxes.empty()) return std::nullopt;
   // The largest face, consistently (as persona build does).
-  cv::Rect box = *std::max_element(boxes.begin(), boxes.end(),
-                                   [](const cv::Rect& a, const cv::Rect& b) { return a.area() < b.area(); });
+  cv::Rect box =
+      *std::max_element(boxes.begin(), boxes.end(),
+                        [](const cv::Rect& a, const cv::Rect& b) { return a.area() < b.area(); });
   box += area.tl();
   auto lm = detector_.fit(gray, box);
   // Remember where the detector's box sits relative to the landmarks, to predict the next.
@@ -85,7 +86,9 @@ void TrackStage::process(FrameRecord& frame) {
     if (iou(cv::boundingRect(*lm), cv::boundingRect(last_)) < params_.min_overlap) {
       // The fit has drifted off the face: search a crop twice the box around it.
       ++crop_detections_;
-      const cv::Rect crop = (box + cv::Size(box.width, box.height) - cv::Point(box.width / 2, box.height / 2)) & whole;
+      const cv::Rect crop =
+          (box + cv::Size(box.width, box.height) - cv::Point(box.width / 2, box.height / 2)) &
+          whole;
       lm = crop.area() > 0 ? detect_and_fit(gray, crop, 0) : std::nullopt;
     }
   }
@@ -101,7 +104,8 @@ void TrackStage::process(FrameRecord& frame) {
   // The fitting box follows the face only when it has moved: a box that changes with every
   // frame's landmark noise feeds that noise back into the next fit.
   const cv::Rect next = predicted_box();
-  if (box_.area() == 0 || iou(cv::Rect2f(next), cv::Rect2f(box_)) < params_.box_hold_iou) box_ = next;
+  if (box_.area() == 0 || iou(cv::Rect2f(next), cv::Rect2f(box_)) < params_.box_hold_iou)
+    box_ = next;
   frame.landmarks.resize(kLandmarks);
   for (int i = 0; i < kLandmarks; ++i) {
     cv::Point2f p = (*lm)[i];

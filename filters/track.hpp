@@ -17,7 +17,7 @@ namespace persona {
 
 struct TrackParams {
   DetectorParams detect;
-  int redetect_every = 30;     ///< frames between full-frame searches while tracking
+  int redetect_every = 30;      ///< frames between full-frame searches while tracking
   int redetect_max_side = 320;  ///< image size of the periodic full-frame search
   double min_overlap = 0.5;     ///< IoU of the landmarks' box with the previous frame's below
                                 ///< which the fit has degraded
@@ -42,8 +42,8 @@ class TrackStage : public Stage {
   int crop_detections() const { return crop_detections_; }
 
  private:
-  std::optional<std::vector<cv::Point2f>> detect_and_fit(const cv::Mat1b& gray, const cv::Rect& area,
-                                                          int max_side);
+  std::optional<std::vector<cv::Point2f>> detect_and_fit(const cv::Mat1b& gray,
+                                                         const cv::Rect& area, int max_side);
   cv::Rect predicted_box() const;
 
   TrackParams params_;

@@ -3,7 +3,8 @@
 namespace persona {
 
 TransferStage::TransferStage(const PersonaModel& driver, const PersonaModel& puppet,
-                             const TransferParams& params, const CorrespondenceParams& correspondence)
+                             const TransferParams& params,
+                             const CorrespondenceParams& correspondence)
     : transfer_(grid_surface(driver.mean_depth, driver.mask, driver.grid),
                 grid_surface(puppet.mean_depth, puppet.mask, puppet.grid),
                 grid_correspondence(driver, puppet, correspondence), params) {}

@@ -12,8 +12,8 @@ namespace persona {
 class TransferStage : public Stage {
  public:
   /// The correspondence is computed here, once for the pair.
-  TransferStage(const PersonaModel& driver, const PersonaModel& puppet, const TransferParams& params,
-                const CorrespondenceParams& correspondence);
+  TransferStage(const PersonaModel& driver, const PersonaModel& puppet,
+                const TransferParams& params, const CorrespondenceParams& correspondence);
   std::string name() const override { return "transfer"; }
   bool serial() const override { return true; }
   FrameFormat configure(const FrameFormat& input) override { return input; }

@@ -68,7 +68,8 @@ void AtomicFile::commit() {
   }
   std::error_code ec;
   std::filesystem::rename(temp_, path_, ec);
-  if (ec) throw std::runtime_error(path_.string() + ": cannot rename into place (" + ec.message() + ")");
+  if (ec)
+    throw std::runtime_error(path_.string() + ": cannot rename into place (" + ec.message() + ")");
   committed_ = true;
 }
 

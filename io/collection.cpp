@@ -22,8 +22,8 @@ std::string lower_extension(const std::filesystem::path& p) {
 }
 
 bool is_video_file(const std::filesystem::path& p) {
-  static const std::set<std::string> kVideo = {".mp4", ".mkv", ".mov", ".webm", ".avi",
-                                               ".m4v", ".mpg", ".mpeg", ".ts", ".flv"};
+  static const std::set<std::string> kVideo = {".mp4", ".mkv", ".mov",  ".webm", ".avi",
+                                               ".m4v", ".mpg", ".mpeg", ".ts",   ".flv"};
   return kVideo.count(lower_extension(p)) > 0;
 }
 
@@ -101,8 +101,8 @@ struct PhotoCollection::Impl {
       if (i < wanted[next_wanted]) continue;
       ++next_wanted;
       const cv::Mat1b thumb = thumbnail(frame);
-      if (!last_kept.empty() && cv::norm(thumb, last_kept, cv::NORM_L1) / thumb.total() <
-                                    params.duplicate_threshold) {
+      if (!last_kept.empty() &&
+          cv::norm(thumb, last_kept, cv::NORM_L1) / thumb.total() < params.duplicate_threshold) {
         ++duplicates;
         continue;
       }
@@ -140,8 +140,7 @@ PhotoCollection::~PhotoCollection() = default;
 
 int PhotoCollection::expected() const {
   int n = 0;
-  for (const auto& f : impl_->files)
-    n += is_image_file(f) ? 1 : impl_->params.max_frames_per_video;
+  for (const auto& f : impl_->files) n += is_image_file(f) ? 1 : impl_->params.max_frames_per_video;
   return n;
 }
 
@@ -165,7 +164,11 @@ std::optional<CollectionPhoto> PhotoCollection::next() {
   }
 }
 
-int PhotoCollection::unreadable() const { return impl_->unreadable; }
-int PhotoCollection::duplicates() const { return impl_->duplicates; }
+int PhotoCollection::unreadable() const {
+  return impl_->unreadable;
+}
+int PhotoCollection::duplicates() const {
+  return impl_->duplicates;
+}
 
 }  // namespace persona::io

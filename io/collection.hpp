@@ -38,8 +38,8 @@ class PhotoCollection {
   /// warning on stderr and counted.
   std::optional<CollectionPhoto> next();
 
-  int unreadable() const;   ///< files skipped
-  int duplicates() const;   ///< video frames skipped as near-duplicates
+  int unreadable() const;  ///< files skipped
+  int duplicates() const;  ///< video frames skipped as near-duplicates
 
  private:
   struct Impl;

@@ -41,7 +41,8 @@ std::string content_key(const std::filesystem::path& file, const std::string& pa
   }
   const uLong pcrc = crc32(0, reinterpret_cast<const Bytef*>(params.data()), params.size());
   char key[64];
-  std::snprintf(key, sizeof key, "%08lx%08lx-%llx", crc, pcrc, static_cast<unsigned long long>(size));
+  std::snprintf(key, sizeof key, "%08lx%08lx-%llx", crc, pcrc,
+                static_cast<unsigned long long>(size));
   return key;
 }
 
@@ -55,14 +56,15 @@ PersonaModel driver_model_from_video(const std::filesystem::path& video, const C
       if (status) status(std::string("ignoring a damaged cache entry: ") + e.what());
     }
   }
-  if (status) status("building the driver's model from " + video.string() + " (cached in " + path.string() + ")");
+  if (status)
+    status("building the driver's model from " + video.string() + " (cached in " + path.string() +
+           ")");
   ModelBuilder builder(cfg);
   PhotoCollection collection({video}, CollectionParams::from_config(cfg));
   std::vector<CollectionPhoto> photos;
   while (auto p = collection.next()) photos.push_back(std::move(*p));
-  tbb::parallel_for(0, static_cast<int>(photos.size()), [&](int i) {
-    builder.add_photo(i, photos[i].name, photos[i].bgr);
-  });
+  tbb::parallel_for(0, static_cast<int>(photos.size()),
+                    [&](int i) { builder.add_photo(i, photos[i].name, photos[i].bgr); });
   if (builder.accepted() == 0)
     throw std::runtime_error(video.string() + ": no usable face to build the driver's model from");
   PersonaModel m = builder.finish({});

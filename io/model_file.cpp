@@ -74,7 +74,8 @@ class Reader {
 
  private:
   void need(size_t n) const {
-    if (n > buf_.size() - pos_) throw std::runtime_error(file_ + ": corrupt model (payload too short)");
+    if (n > buf_.size() - pos_)
+      throw std::runtime_error(file_ + ": corrupt model (payload too short)");
   }
   const std::string& buf_;
   std::string file_;
@@ -128,8 +129,8 @@ void write_model(const PersonaModel& m, const std::filesystem::path& path) {
   w.put_mat(m.albedo);
   put_points(w, m.mean_fiducials);
   w.put_mat(m.appearance_basis);
-  for (const cv::Mat3b* a : {&m.average_frontal, &m.average_tps, &m.average_dense,
-                             &m.average_multiscale})
+  for (const cv::Mat3b* a :
+       {&m.average_frontal, &m.average_tps, &m.average_dense, &m.average_multiscale})
     w.put_mat(*a);
   w.put<std::uint32_t>(m.photos.size());
   for (const auto& p : m.photos) {
@@ -211,8 +212,8 @@ PersonaModel read_model(const std::filesystem::path& path) {
   std::uint32_t crc;
   std::memcpy(&crc, file.data() + crc_at, 4);
   if (pos != file.size()) throw std::runtime_error(name + ": corrupt model (trailing bytes)");
-  if (crc != static_cast<std::uint32_t>(
-                 crc32(0, reinterpret_cast<const Bytef*>(file.data()), crc_at)))
+  if (crc !=
+      static_cast<std::uint32_t>(crc32(0, reinterpret_cast<const Bytef*>(file.data()), crc_at)))
     throw std::runtime_error(name + ": corrupt model (checksum mismatch)");
 
   // The checksum holds, so a failure below is a writer bug or a foreign writer.

@@ -6,9 +6,9 @@
 #include <mutex>
 #include <stdexcept>
 
-#include <opencv2/imgproc.hpp>
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
+#include <opencv2/imgproc.hpp>
 
 #include "build/collection_flow.hpp"
 #include "face/face_detector.hpp"
@@ -60,7 +60,8 @@ struct Params {
     ps.max_intensity = c.real("photometric_stereo.max_intensity", 0.0, 255.0);
     if (ps.min_intensity >= ps.max_intensity)
       throw std::runtime_error(
-          "config: photometric_stereo.min_intensity must be below photometric_stereo.max_intensity");
+          "config: photometric_stereo.min_intensity must be below "
+          "photometric_stereo.max_intensity");
     weights.alpha = c.real("texture.alpha", 0.0, 10.0);
     weights.beta = c.real("texture.beta", 0.0, 100.0);
     weights.tau = c.real("texture.tau", 0.0, 100.0);
@@ -79,7 +80,8 @@ struct Candidate {
 };
 
 /// Visibility-weighted mean of BGR images on the grid (pixels no photo saw are black).
-cv::Mat3b weighted_average(const std::vector<cv::Mat3f>& images, const std::vector<cv::Mat1b>& valid) {
+cv::Mat3b weighted_average(const std::vector<cv::Mat3f>& images,
+                           const std::vector<cv::Mat1b>& valid) {
   const cv::Size size = images.front().size();
   cv::Mat3f sum = cv::Mat3f::zeros(size);
   cv::Mat1f count = cv::Mat1f::zeros(size);
@@ -142,7 +144,9 @@ int ModelBuilder::multi_face() const {
   return impl_->multi_face;
 }
 
-const std::map<std::string, double>& ModelBuilder::stage_seconds() const { return impl_->seconds; }
+const std::map<std::string, double>& ModelBuilder::stage_seconds() const {
+  return impl_->seconds;
+}
 
 std::string ModelBuilder::add_photo(int index, const std::string& name, const cv::Mat& bgr) {
   auto& P = impl_->params;
@@ -163,8 +167,8 @@ std::string ModelBuilder::add_photo(int index, const std::string& name, const cv
     const auto image = fiducials49(det->landmarks);
     const Camera cam = Camera::for_image(bgr.size(), P.frontalize.focal_factor);
     const Pose pose = solve_pose(model, image, cam);
-    const double iod = cv::norm(det->landmarks[ibug::kRightEyeOuter] -
-                                det->landmarks[ibug::kLeftEyeOuter]);
+    const double iod =
+        cv::norm(det->landmarks[ibug::kRightEyeOuter] - det->landmarks[ibug::kLeftEyeOuter]);
     const HeadAngles a = head_angles(pose);
     if (reprojection_rms(model, image, cam, pose) / std::max(iod, 1.0) > P.max_fit_error)
       reason = rejection::kBadFit;
@@ -291,10 +295,11 @@ PersonaModel ModelBuilder::finish(const ProgressFn& progress, const std::atomic<
     // An ill-posed stack (one session, one light) leans on the template: the prior weight
     // and the normals move from the photos' towards the template's as conditioning drops.
     const double span = P.full_conditioning - P.min_conditioning;
-    const double trust =
-        span <= 0 ? (ps.conditioning >= P.full_conditioning ? 1.0 : 0.0)
-                  : std::clamp((ps.conditioning - P.min_conditioning) / span, 0.0, 1.0);
-    const double prior = P.prior_weight_ill_posed + trust * (P.prior_weight - P.prior_weight_ill_posed);
+    const double trust = span <= 0
+                             ? (ps.conditioning >= P.full_conditioning ? 1.0 : 0.0)
+                             : std::clamp((ps.conditioning - P.min_conditioning) / span, 0.0, 1.0);
+    const double prior =
+        P.prior_weight_ill_posed + trust * (P.prior_weight - P.prior_weight_ill_posed);
     cv::Mat3f normals(gsize);
     for (int y = 0; y < gsize.height; ++y)
       for (int x = 0; x < gsize.width; ++x) {
@@ -327,9 +332,11 @@ PersonaModel ModelBuilder::finish(const ProgressFn& progress, const std::atomic<
     const FlowPhoto& fp = flow_photos[i];
     cv::Mat3f crop;
     c.crop.convertTo(crop, CV_32FC3);
-    cv::remap(crop, frontal[i], fronts[i].map, cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+    cv::remap(crop, frontal[i], fronts[i].map, cv::noArray(), cv::INTER_LINEAR,
+              cv::BORDER_REPLICATE);
     frontal_valid[i] = fronts[i].visible;
-    cv::remap(crop, tps_aligned[i], fp.base_map, cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+    cv::remap(crop, tps_aligned[i], fp.base_map, cv::noArray(), cv::INTER_LINEAR,
+              cv::BORDER_REPLICATE);
     tps_valid[i] = fp.base_valid > 254;
     cv::Mat1f unused;
     warp_flow_photo(fp, unused, dense_valid[i]);
@@ -371,8 +378,7 @@ PersonaModel ModelBuilder::finish(const ProgressFn& progress, const std::atomic<
   const int p = static_cast<int>(pixels.size());
   Eigen::MatrixXf M(n, p);
   for (int i = 0; i < n; ++i)
-    for (int k = 0; k < p; ++k)
-      M(i, k) = dense_valid[i](pixels[k]) ? gray[i](pixels[k]) : 0.f;
+    for (int k = 0; k < p; ++k) M(i, k) = dense_valid[i](pixels[k]) ? gray[i](pixels[k]) : 0.f;
   // Unseen pixels take the mean of the photos that saw them, as in Collection Flow.
   for (int k = 0; k < p; ++k) {
     double s = 0;

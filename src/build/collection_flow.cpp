@@ -4,17 +4,16 @@
 #include <cmath>
 #include <stdexcept>
 
+#include <tbb/parallel_for.h>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/optflow.hpp>
 #include <opencv2/video/tracking.hpp>
-#include <tbb/parallel_for.h>
 
 #include "geometry/warp.hpp"
 #include "math/low_rank.hpp"
 
 namespace persona {
 namespace {
-
 
 cv::Mat2f dense_flow(const cv::Mat1b& from, const cv::Mat1b& to, const CollectionFlowParams& p) {
   cv::Mat flow;
@@ -42,7 +41,8 @@ CollectionFlowParams CollectionFlowParams::from_config(const Config& cfg) {
 
 cv::Mat2f compose_displacement(const cv::Mat2f& f, const cv::Mat2f& D) {
   cv::Mat2f moved;
-  cv::remap(D, moved, map_from_displacement(f), cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+  cv::remap(D, moved, map_from_displacement(f), cv::noArray(), cv::INTER_LINEAR,
+            cv::BORDER_REPLICATE);
   return moved + f;
 }
 
@@ -56,8 +56,8 @@ void warp_flow_photo(const FlowPhoto& p, cv::Mat1f& image, cv::Mat1b& valid) {
   } else {
     const cv::Mat2f shift = map_from_displacement(p.displacement);
     cv::remap(p.base_map, map, shift, cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
-    cv::remap(p.base_valid, base_valid, shift, cv::noArray(), cv::INTER_LINEAR,
-              cv::BORDER_CONSTANT, 0);
+    cv::remap(p.base_valid, base_valid, shift, cv::noArray(), cv::INTER_LINEAR, cv::BORDER_CONSTANT,
+              0);
   }
   cv::remap(p.source, image, map, cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
   valid = base_valid > 254;
@@ -97,7 +97,7 @@ void collection_flow(std::vector<FlowPhoto>& photos, const cv::Mat1b& mask,
     for (int i = 0; i < n; ++i)
       for (int k = 0; k < p; ++k)
         M(i, k) = valid[i](pixels[k]) ? images[i](pixels[k])
-                                       : static_cast<float>(count[k] ? sum[k] / count[k] : 128.0);
+                                      : static_cast<float>(count[k] ? sum[k] / count[k] : 128.0);
     const Eigen::MatrixXf projected = project(low_rank_subspace(M, params.rank), M);
 
     tbb::parallel_for(0, n, [&](int i) {

@@ -13,11 +13,11 @@
 namespace persona {
 
 struct CollectionFlowParams {
-  int rank = 4;             ///< appearance subspace rank
-  int iterations = 3;       ///< project -> flow -> re-warp rounds
+  int rank = 4;                ///< appearance subspace rank
+  int iterations = 3;          ///< project -> flow -> re-warp rounds
   std::string method = "dis";  ///< "dis" or "deepflow"
-  double alpha = 20;        ///< smoothness of DIS's variational refinement
-  double max_flow_px = 12;  ///< per-iteration flow clamp
+  double alpha = 20;           ///< smoothness of DIS's variational refinement
+  double max_flow_px = 12;     ///< per-iteration flow clamp
 
   static CollectionFlowParams from_config(const Config& cfg);
 };

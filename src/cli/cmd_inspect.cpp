@@ -2,8 +2,8 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
-#include <sstream>
 #include <memory>
+#include <sstream>
 #include <string>
 
 #include <opencv2/imgcodecs.hpp>
@@ -82,11 +82,12 @@ cv::Mat3b make_sheet(const PersonaModel& m) {
   const FaceTemplate t = load_face_template(data_dir() / "template");
   const FaceShape tmpl = template_shape(t, m.grid);
   std::vector<cv::Mat3b> rows;
-  rows.push_back(hstack({labelled(m.average_frontal, "frontalized"), labelled(m.average_tps, "+ TPS"),
-                         labelled(m.average_dense, "+ collection flow"),
-                         labelled(m.average_multiscale, "multi-scale (eq. 3)"),
-                         labelled(shade_depth(m.mean_depth, m.mask, m.grid), "mean shape"),
-                         labelled(shade_depth(tmpl.depth, tmpl.mask, m.grid), "template")}));
+  rows.push_back(
+      hstack({labelled(m.average_frontal, "frontalized"), labelled(m.average_tps, "+ TPS"),
+              labelled(m.average_dense, "+ collection flow"),
+              labelled(m.average_multiscale, "multi-scale (eq. 3)"),
+              labelled(shade_depth(m.mean_depth, m.mask, m.grid), "mean shape"),
+              labelled(shade_depth(tmpl.depth, tmpl.mask, m.grid), "template")}));
   constexpr int kColumns = 10, kMaxPhotos = 40;
   const int n = std::min<int>(kMaxPhotos, m.photos.size());
   std::vector<cv::Mat3b> tiles;
@@ -94,8 +95,7 @@ cv::Mat3b make_sheet(const PersonaModel& m) {
     // Spread the shown photos over the whole collection.
     const auto& p = m.photos[static_cast<size_t>(k) * m.photos.size() / n];
     cv::Mat3b img = p.texture.clone();
-    for (const auto& f : p.fiducials)
-      cv::circle(img, f, 1, {0, 255, 0}, cv::FILLED, cv::LINE_AA);
+    for (const auto& f : p.fiducials) cv::circle(img, f, 1, {0, 255, 0}, cv::FILLED, cv::LINE_AA);
     cv::resize(img, img, {}, 0.5, 0.5, cv::INTER_AREA);
     tiles.push_back(img);
   }
@@ -145,14 +145,17 @@ void run_inspect(const InspectOptions& o) {
   if (o.json) {
     std::printf("%s\n", header.dump(2).c_str());
   } else {
-    std::printf("%s: persona model, format %u\n", o.model.string().c_str(), PersonaModel::kFormatVersion);
+    std::printf("%s: persona model, format %u\n", o.model.string().c_str(),
+                PersonaModel::kFormatVersion);
     std::printf("  grid %dx%d at %.1f px/cm\n", m.grid.width, m.grid.height, m.grid.px_per_cm);
     std::printf("  %zu photos in the texture bank, %d rejected\n", m.photos.size(),
                 header["rejected"].get<int>());
-    for (const auto& [reason, count] : m.rejected) std::printf("    %d %s\n", count, reason.c_str());
-    std::printf("  lighting conditioning %.3f: the mean shape is %.0f %% from the photos, %.0f %% "
-                "from the template\n",
-                m.conditioning, 100 * m.shape_from_photos, 100 * (1 - m.shape_from_photos));
+    for (const auto& [reason, count] : m.rejected)
+      std::printf("    %d %s\n", count, reason.c_str());
+    std::printf(
+        "  lighting conditioning %.3f: the mean shape is %.0f %% from the photos, %.0f %% "
+        "from the template\n",
+        m.conditioning, 100 * m.shape_from_photos, 100 * (1 - m.shape_from_photos));
     double lo, hi;
     cv::minMaxLoc(m.mean_depth, &lo, &hi, nullptr, nullptr, m.mask);
     std::printf("  mean depth %.2f to %.2f cm\n", lo, hi);

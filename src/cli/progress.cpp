@@ -17,7 +17,9 @@ double now() {
 }  // namespace
 
 ProgressBar::ProgressBar() : enabled_(::isatty(STDERR_FILENO) == 1) {}
-ProgressBar::~ProgressBar() { finish(); }
+ProgressBar::~ProgressBar() {
+  finish();
+}
 
 void ProgressBar::update(std::string_view stage, int done, int total) {
   if (!enabled_) return;

@@ -14,12 +14,15 @@
 
 namespace persona::cli {
 
-bool is_puppet_mode(const std::string& mode) { return mode == "mesh"; }
+bool is_puppet_mode(const std::string& mode) {
+  return mode == "mesh";
+}
 
 std::unique_ptr<PuppetModels> load_puppet_models(const std::filesystem::path& puppet,
                                                  const std::filesystem::path& driver_model,
                                                  const std::string& input, const Config& cfg) {
-  if (puppet.empty()) throw std::runtime_error("this mode needs the puppet's model: --puppet MODEL");
+  if (puppet.empty())
+    throw std::runtime_error("this mode needs the puppet's model: --puppet MODEL");
   auto m = std::make_unique<PuppetModels>();
   m->puppet = io::read_model(puppet);
   if (!driver_model.empty()) {
@@ -27,7 +30,8 @@ std::unique_ptr<PuppetModels> load_puppet_models(const std::filesystem::path& pu
       throw std::runtime_error(puppet.string() + ": given as both the puppet and the driver model");
     m->driver = io::read_model(driver_model);
   } else if (input.rfind("/dev/video", 0) == 0 || input == "-") {
-    throw std::runtime_error(input + ": a live or piped driver needs its model: --driver-model MODEL "
+    throw std::runtime_error(input +
+                             ": a live or piped driver needs its model: --driver-model MODEL "
                              "(build one with persona build)");
   } else {
     m->driver = io::driver_model_from_video(input, cfg, [](const std::string& line) {

@@ -17,13 +17,20 @@ std::string where(const toml::source_region& src, std::string_view fallback) {
 
 std::string type_name(toml::node_type t) {
   switch (t) {
-    case toml::node_type::string: return "a string";
-    case toml::node_type::integer: return "an integer";
-    case toml::node_type::floating_point: return "a number";
-    case toml::node_type::boolean: return "a boolean";
-    case toml::node_type::array: return "an array";
-    case toml::node_type::table: return "a table";
-    default: return "a date or time";
+    case toml::node_type::string:
+      return "a string";
+    case toml::node_type::integer:
+      return "an integer";
+    case toml::node_type::floating_point:
+      return "a number";
+    case toml::node_type::boolean:
+      return "a boolean";
+    case toml::node_type::array:
+      return "an array";
+    case toml::node_type::table:
+      return "a table";
+    default:
+      return "a date or time";
   }
 }
 
@@ -83,8 +90,7 @@ void Config::merge_table(const toml::table& overrides, const std::string& prefix
     const std::string key = prefix + std::string(k.str());
     const std::string at = where(v.source(), origin);
     const toml::node* base = table_.at_path(key).node();
-    if (!base)
-      throw std::runtime_error("config: " + at + ": unknown key '" + key + "'");
+    if (!base) throw std::runtime_error("config: " + at + ": unknown key '" + key + "'");
     if (const auto* sub = v.as_table()) {
       if (!base->is_table())
         throw std::runtime_error("config: " + at + ": '" + key + "' is a value, not a table");
@@ -126,8 +132,8 @@ void Config::set(std::string_view assignment) {
     try {
       parsed = toml::parse("v = " + value, origin);
     } catch (const toml::parse_error& e) {
-      throw std::runtime_error("config: " + origin + ": bad value for '" + key + "': " +
-                               std::string(e.description()));
+      throw std::runtime_error("config: " + origin + ": bad value for '" + key +
+                               "': " + std::string(e.description()));
     }
   // Rebuild as a nested table {a = {b = value}} and merge it like a file.
   toml::table nested;

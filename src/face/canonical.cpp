@@ -61,7 +61,8 @@ FaceShape template_shape(const FaceTemplate& t, const CanonicalGrid& grid) {
 
 std::vector<cv::Point2f> template_landmarks(const FaceTemplate& t, const CanonicalGrid& grid) {
   std::vector<cv::Point2f> out;
-  for (int i = 0; i < kLandmarks; ++i) out.push_back(grid.to_grid(t.vertices[t.landmark_vertex[i]]));
+  for (int i = 0; i < kLandmarks; ++i)
+    out.push_back(grid.to_grid(t.vertices[t.landmark_vertex[i]]));
   return out;
 }
 
@@ -81,7 +82,9 @@ cv::Mat3f shape_normals(const cv::Mat1f& depth, const CanonicalGrid& grid) {
   return n;
 }
 
-float sample_depth(const cv::Mat1f& depth, cv::Point2f p) { return bilinear(depth, p); }
+float sample_depth(const cv::Mat1f& depth, cv::Point2f p) {
+  return bilinear(depth, p);
+}
 
 std::vector<cv::Point3f> lift(const std::vector<cv::Point2f>& grid_points, const cv::Mat1f& depth,
                               const CanonicalGrid& grid) {

@@ -13,11 +13,11 @@
 namespace persona {
 
 struct CanonicalGrid {
-  int width = 194;         ///< grid columns
-  int height = 244;        ///< grid rows
-  double px_per_cm = 12;   ///< template scale on the grid
-  double origin_u = 97;    ///< grid column of the template's x = 0
-  double origin_v = 122;   ///< grid row of the template's y = 0
+  int width = 194;        ///< grid columns
+  int height = 244;       ///< grid rows
+  double px_per_cm = 12;  ///< template scale on the grid
+  double origin_u = 97;   ///< grid column of the template's x = 0
+  double origin_v = 122;  ///< grid row of the template's y = 0
 
   /// Grid size and scale from [canonical]; the template face is centred on the grid.
   static CanonicalGrid from_config(const Config& cfg, const FaceTemplate& t);

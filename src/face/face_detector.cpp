@@ -36,8 +36,8 @@ FaceDetector::FaceDetector(const DetectorParams& params) : impl_(std::make_uniqu
   try {
     dlib::deserialize(params.landmark_model) >> *sp;
   } catch (const std::exception& e) {
-    throw std::runtime_error(params.landmark_model + ": not a dlib shape predictor (" +
-                             e.what() + ")");
+    throw std::runtime_error(params.landmark_model + ": not a dlib shape predictor (" + e.what() +
+                             ")");
   }
   if (sp->num_parts() != kLandmarks)
     throw std::runtime_error(params.landmark_model + ": predicts " +
@@ -78,9 +78,10 @@ std::vector<cv::Rect> FaceDetector::detect(const cv::Mat1b& gray, int max_side) 
   }
   std::vector<cv::Rect> boxes;
   for (const auto& r : found)
-    boxes.emplace_back(cv::Point(static_cast<int>(r.left() / scale), static_cast<int>(r.top() / scale)),
-                       cv::Point(static_cast<int>((r.right() + 1) / scale),
-                                 static_cast<int>((r.bottom() + 1) / scale)));
+    boxes.emplace_back(
+        cv::Point(static_cast<int>(r.left() / scale), static_cast<int>(r.top() / scale)),
+        cv::Point(static_cast<int>((r.right() + 1) / scale),
+                  static_cast<int>((r.bottom() + 1) / scale)));
   return boxes;
 }
 
@@ -99,8 +100,9 @@ std::optional<FaceDetection> FaceDetector::detect_largest(const cv::Mat1b& gray)
   if (boxes.empty()) return std::nullopt;
   FaceDetection d;
   d.faces = static_cast<int>(boxes.size());
-  d.box = *std::max_element(boxes.begin(), boxes.end(),
-                            [](const cv::Rect& a, const cv::Rect& b) { return a.area() < b.area(); });
+  d.box = *std::max_element(boxes.begin(), boxes.end(), [](const cv::Rect& a, const cv::Rect& b) {
+    return a.area() < b.area();
+  });
   d.landmarks = fit(gray, d.box);
   return d;
 }

@@ -36,10 +36,10 @@ cv::Point2f invert_map(const cv::Mat2f& map, cv::Point2f point, cv::Point2f p) {
     const cv::Vec2f r(point.x - m[0], point.y - m[1]);
     if (r.dot(r) < 1e-6f) break;
     // Jacobian of the map by central differences over one grid pixel.
-    const cv::Vec2f du = (bilinear(map, p + cv::Point2f(0.5f, 0)) -
-                          bilinear(map, p - cv::Point2f(0.5f, 0)));
-    const cv::Vec2f dv = (bilinear(map, p + cv::Point2f(0, 0.5f)) -
-                          bilinear(map, p - cv::Point2f(0, 0.5f)));
+    const cv::Vec2f du =
+        (bilinear(map, p + cv::Point2f(0.5f, 0)) - bilinear(map, p - cv::Point2f(0.5f, 0)));
+    const cv::Vec2f dv =
+        (bilinear(map, p + cv::Point2f(0, 0.5f)) - bilinear(map, p - cv::Point2f(0, 0.5f)));
     const float det = du[0] * dv[1] - du[1] * dv[0];
     if (std::abs(det) < 1e-9f) break;
     p.x += (dv[1] * r[0] - dv[0] * r[1]) / det;
@@ -64,7 +64,7 @@ void frontal_map(const Pose& pose, const Camera& camera, cv::Size image_size,
         const cv::Point3f X = grid.point(u, v, shape.shape.depth(v, u));
         const cv::Vec3d c = pose.to_camera(X);
         map(v, u) = {static_cast<float>(camera.centre.x + camera.focal * c[0] / c[2]),
-                       static_cast<float>(camera.centre.y + camera.focal * c[1] / c[2])};
+                     static_cast<float>(camera.centre.y + camera.focal * c[1] / c[2])};
         cam_depth(v, u) = static_cast<float>(c[2]);
         const cv::Vec3f n = shape.normals(v, u);
         const cv::Vec3d nc = pose.R * cv::Vec3d(n[0], n[1], n[2]);
@@ -102,7 +102,6 @@ void frontal_map(const Pose& pose, const Camera& camera, cv::Size image_size,
           cam_depth(v, u) <= zbuf(cy, cx) + tol)
         visible(v, u) = 255;
     }
-
 }
 
 Frontalization frontalize(const std::vector<cv::Point2f>& landmarks, cv::Size image_size,

@@ -39,8 +39,8 @@ FrontalizationShape frontalization_shape(const FaceShape& shape,
 struct Frontalization {
   Pose pose;
   Camera camera;
-  cv::Mat2f map;      ///< grid pixel -> photo pixel, for cv::remap
-  cv::Mat1b visible;  ///< 255 where the photo saw that grid pixel
+  cv::Mat2f map;                       ///< grid pixel -> photo pixel, for cv::remap
+  cv::Mat1b visible;                   ///< 255 where the photo saw that grid pixel
   std::vector<cv::Point2f> fiducials;  ///< the photo's 68 landmarks moved onto the grid
   double fit_error = 0;  ///< RMS reprojection of the 49 fiducials / inter-ocular distance
 };

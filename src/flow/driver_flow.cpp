@@ -74,7 +74,8 @@ DriverFlow::DriverFlow(const PersonaModel& driver, const DriverFlowParams& param
   cv::GaussianBlur(weight_, weight_, cv::Size(0, 0), 3.0);
 }
 
-cv::Mat2f DriverFlow::flow(const cv::Mat1f& frontal, const cv::Mat1b& visible, const cv::Mat2f& init) {
+cv::Mat2f DriverFlow::flow(const cv::Mat1f& frontal, const cv::Mat1b& visible,
+                           const cv::Mat2f& init) {
   result_.projection = relight(frontal, visible, driver_);
   cv::Mat1b from, to;
   result_.projection.convertTo(from, CV_8U);

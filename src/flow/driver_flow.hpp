@@ -16,9 +16,9 @@
 namespace persona {
 
 struct DriverFlowParams {
-  double alpha = 20;        ///< smoothness of DIS's variational refinement
+  double alpha = 20;             ///< smoothness of DIS's variational refinement
   double max_refinement_px = 1;  ///< how far the dense flow may depart from the fiducials' TPS
-  double tps_lambda = 10;   ///< the initialising TPS (paper eq. 1)
+  double tps_lambda = 10;        ///< the initialising TPS (paper eq. 1)
   FrontalizeParams frontalize;
 
   static DriverFlowParams from_config(const Config& cfg);
@@ -37,11 +37,11 @@ class DriverFlow {
   explicit DriverFlow(const PersonaModel& driver, const DriverFlowParams& params);
 
   struct Result {
-    cv::Mat1f frontal;      ///< the frame on the driver's grid (gray)
-    cv::Mat1b visible;      ///< where the frame saw the face
-    cv::Mat1f projection;   ///< its relit mean expression
-    cv::Mat2f flow;         ///< projection(x) ~ frontal(x + flow(x)), grid px
-    cv::Mat3f delta;        ///< the 3-D translation field on the driver's mean mesh, cm
+    cv::Mat1f frontal;     ///< the frame on the driver's grid (gray)
+    cv::Mat1b visible;     ///< where the frame saw the face
+    cv::Mat1f projection;  ///< its relit mean expression
+    cv::Mat2f flow;        ///< projection(x) ~ frontal(x + flow(x)), grid px
+    cv::Mat3f delta;       ///< the 3-D translation field on the driver's mean mesh, cm
   };
 
   /// One frame (BGR) with its 68 landmarks, pose and camera.

@@ -9,8 +9,8 @@ namespace persona {
 
 /// A pinhole camera with square pixels.
 struct Camera {
-  double focal = 1;     ///< pixels
-  cv::Point2d centre;   ///< principal point, pixels
+  double focal = 1;    ///< pixels
+  cv::Point2d centre;  ///< principal point, pixels
   /// The camera assumed for a photo of `size`: principal point at the centre, focal length
   /// `focal_factor` x the longer side.
   static Camera for_image(cv::Size size, double focal_factor);

@@ -11,8 +11,12 @@ namespace {
 constexpr double kL = 2.8284271247461903;
 
 // Differences exist only between two mask pixels.
-inline bool edge_x(const cv::Mat1b& m, int y, int x) { return x + 1 < m.cols && m(y, x) && m(y, x + 1); }
-inline bool edge_y(const cv::Mat1b& m, int y, int x) { return y + 1 < m.rows && m(y, x) && m(y + 1, x); }
+inline bool edge_x(const cv::Mat1b& m, int y, int x) {
+  return x + 1 < m.cols && m(y, x) && m(y, x + 1);
+}
+inline bool edge_y(const cv::Mat1b& m, int y, int x) {
+  return y + 1 < m.rows && m(y, x) && m(y + 1, x);
+}
 
 }  // namespace
 

@@ -12,15 +12,15 @@
 namespace persona {
 
 struct RofParams {
-  double weight = 1.0;  ///< TV weight (paper §6: 1)
+  double weight = 1.0;    ///< TV weight (paper §6: 1)
   double epsilon = 0.05;  ///< Huber epsilon (paper §6: 0.05), in the units of f
   int iterations = 30;    ///< primal-dual iterations per solve
 };
 
 /// Solver state kept between frames: the primal solution and its dual field.
 struct RofState {
-  cv::Mat1f f;   ///< the last solution
-  cv::Mat2f p;   ///< its dual variable (the scaled gradient direction)
+  cv::Mat1f f;  ///< the last solution
+  cv::Mat2f p;  ///< its dual variable (the scaled gradient direction)
 };
 
 /// Denoises g (CV_32F) inside mask (CV_8U, 255 = data). `state` warm-starts the solve when it

@@ -22,7 +22,7 @@ struct AlignedPhoto {
   /// Collection-Flow displacement D^i, texture(x) = tps_aligned(x + D^i(x)), in grid
   /// pixels as half floats (CV_16FC2): sub-pixel flows lose nothing that matters.
   cv::Mat flow;
-  cv::Vec3f angles;   ///< head yaw, pitch, roll in the photo, degrees
+  cv::Vec3f angles;  ///< head yaw, pitch, roll in the photo, degrees
 };
 
 /// Photos seen by `persona build` that did not make it into the model, by reason.

@@ -12,11 +12,10 @@ namespace persona {
 GridCorrespondence grid_correspondence(const PersonaModel& driver, const PersonaModel& puppet,
                                        const CorrespondenceParams& params) {
   if (driver.grid.size() != puppet.grid.size())
-    throw std::runtime_error("the driver and puppet models are on different canonical grids (" +
-                             std::to_string(driver.grid.width) + "x" +
-                             std::to_string(driver.grid.height) + " and " +
-                             std::to_string(puppet.grid.width) + "x" +
-                             std::to_string(puppet.grid.height) + ")");
+    throw std::runtime_error(
+        "the driver and puppet models are on different canonical grids (" +
+        std::to_string(driver.grid.width) + "x" + std::to_string(driver.grid.height) + " and " +
+        std::to_string(puppet.grid.width) + "x" + std::to_string(puppet.grid.height) + ")");
   cv::Mat1b g8;
   cv::cvtColor(puppet.average_dense, g8, cv::COLOR_BGR2GRAY);
   cv::Mat1f puppet_avg;

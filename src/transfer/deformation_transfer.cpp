@@ -81,10 +81,7 @@ cv::Matx33f rotation_between(const cv::Vec3f& a, const cv::Vec3f& b) {
 
 DeformationTransfer::DeformationTransfer(GridSurface driver, GridSurface puppet,
                                          GridCorrespondence c, TransferParams params)
-    : driver_(std::move(driver)),
-      puppet_(std::move(puppet)),
-      corr_(std::move(c)),
-      params_(params) {
+    : driver_(std::move(driver)), puppet_(std::move(puppet)), corr_(std::move(c)), params_(params) {
   raw_ = cv::Mat1f::zeros(puppet_.points.size());
   direction_ = cv::Mat3f::zeros(puppet_.points.size());
   displacement_ = cv::Mat3f::zeros(puppet_.points.size());

@@ -41,7 +41,7 @@ struct GridCorrespondence {
 };
 
 struct TransferParams {
-  RofParams rof;        ///< denoising of f, in canonical-grid pixel units (as the paper's mesh)
+  RofParams rof;          ///< denoising of f, in canonical-grid pixel units (as the paper's mesh)
   double px_per_cm = 12;  ///< grid scale: f is denoised in pixels, the mesh is in cm
 
   /// [transfer] and the grid scale.

@@ -27,7 +27,8 @@ inline cv::Mat3b grid_texture(cv::Size size) {
   cv::Mat3b t(size);
   for (int y = 0; y < size.height; ++y)
     for (int x = 0; x < size.width; ++x) {
-      const double a = 127 + 60 * std::sin(x * 0.21) * std::cos(y * 0.17) + 40 * std::sin((x + y) * 0.05);
+      const double a =
+          127 + 60 * std::sin(x * 0.21) * std::cos(y * 0.17) + 40 * std::sin((x + y) * 0.05);
       t(y, x) = cv::Vec3b(cv::saturate_cast<uchar>(a), cv::saturate_cast<uchar>(255 - a),
                           cv::saturate_cast<uchar>(80 + 0.5 * a));
     }

@@ -29,7 +29,6 @@ cv::Mat2f smooth_field(cv::Size size, std::mt19937& rng, float amplitude) {
   return d;
 }
 
-
 }  // namespace
 
 TEST_CASE("collection flow: a synthetic collection with known warps is aligned to < 0.5 px",
@@ -62,7 +61,8 @@ TEST_CASE("collection flow: a synthetic collection with known warps is aligned t
       for (int x = 0; x < size.width; ++x)
         lit(y, x) = base(y, x) * (ambient + std::max(0.f, light.dot(normals(y, x))));
     cv::Mat1f img;
-    cv::remap(lit, img, map_from_displacement(d[i]), cv::noArray(), cv::INTER_CUBIC, cv::BORDER_REFLECT);
+    cv::remap(lit, img, map_from_displacement(d[i]), cv::noArray(), cv::INTER_CUBIC,
+              cv::BORDER_REFLECT);
     photos[i].source = img;
     photos[i].base_map = map_from_displacement(cv::Mat2f::zeros(size));
     photos[i].base_valid = cv::Mat1b(size, 255);
@@ -77,7 +77,8 @@ TEST_CASE("collection flow: a synthetic collection with known warps is aligned t
     for (int i = 0; i < n; ++i) {
       const cv::Mat2f D = ph[i].displacement.empty() ? cv::Mat2f::zeros(size) : ph[i].displacement;
       cv::Mat2f d_at;
-      cv::remap(d[i], d_at, map_from_displacement(D), cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+      cv::remap(d[i], d_at, map_from_displacement(D), cv::noArray(), cv::INTER_LINEAR,
+                cv::BORDER_REPLICATE);
       r[i] = D + d_at;
       avg += r[i] / n;
     }
@@ -109,7 +110,8 @@ TEST_CASE("collection flow: composing displacements follows the warp chain", "[c
   for (int y = 5; y < 25; ++y)
     for (int x = 5; x < 35; ++x) {
       const cv::Vec2f yv = cv::Vec2f(float(x), float(y)) + f(y, x);
-      const cv::Vec2f expect = yv + cv::Vec2f(0.1f * yv[0], 0.05f * yv[1]) - cv::Vec2f(float(x), float(y));
+      const cv::Vec2f expect =
+          yv + cv::Vec2f(0.1f * yv[0], 0.05f * yv[1]) - cv::Vec2f(float(x), float(y));
       REQUIRE(cv::norm(E(y, x) - expect) < 1e-4);
     }
   std::vector<FlowPhoto> too_few(3);

@@ -5,8 +5,8 @@
 
 #include "config/config.hpp"
 
-using persona::Config;
 using Catch::Matchers::Contains;
+using persona::Config;
 
 namespace {
 const char* kSchema = R"(
@@ -59,8 +59,9 @@ TEST_CASE("config: unknown keys and bad values are refused naming key and line",
   CHECK_THROWS_WITH(c.set("nonsense"), Contains("expected key=value"));
 
   c.merge_string("[tps]\nlambda = -4.0\n", "user.toml");
-  CHECK_THROWS_WITH(c.real("tps.lambda", 0, 100),
-                    Contains("user.toml:2") && Contains("'tps.lambda'") && Contains("out of range"));
+  CHECK_THROWS_WITH(c.real("tps.lambda", 0, 100), Contains("user.toml:2") &&
+                                                      Contains("'tps.lambda'") &&
+                                                      Contains("out of range"));
 }
 
 TEST_CASE("config: a config file on disk is located in messages", "[config]") {

@@ -8,8 +8,8 @@
 #include "flow/driver_flow.hpp"
 #include "geometry/warp.hpp"
 #include "math/tps.hpp"
-#include "transfer/correspondence.hpp"
 #include "synthetic_face.hpp"
+#include "transfer/correspondence.hpp"
 
 using namespace persona;
 
@@ -53,7 +53,8 @@ struct SyntheticDriver {
     cv::Mat1f img(T.grid.size(), 0.f);
     for (int y = 0; y < img.rows; ++y)
       for (int x = 0; x < img.cols; ++x)
-        img(y, x) = 255 * albedo(y, x) * (ambient + std::max(0.f, light.dot(T.frontal.normals(y, x))));
+        img(y, x) =
+            255 * albedo(y, x) * (ambient + std::max(0.f, light.dot(T.frontal.normals(y, x))));
     return img;
   }
 };
@@ -68,7 +69,6 @@ cv::Mat2f smooth_warp(cv::Size size, cv::Point2f centre, cv::Vec2f amplitude, fl
   return d;
 }
 
-
 }  // namespace
 
 TEST_CASE("driver flow: a frontalized face warped by a known smooth field is recovered",
@@ -80,11 +80,13 @@ TEST_CASE("driver flow: a frontalized face warped by a known smooth field is rec
   // fiducials see it), and a cheek bulging by 0.9 px where no fiducial is (only the dense
   // flow can see that).
   const cv::Size size = S.T.grid.size();
-  const cv::Point2f cheek(S.T.grid.origin_u + 4.5 * S.T.grid.px_per_cm, S.T.frontal.landmarks[30].y);
+  const cv::Point2f cheek(S.T.grid.origin_u + 4.5 * S.T.grid.px_per_cm,
+                          S.T.frontal.landmarks[30].y);
   const cv::Mat2f g = smooth_warp(size, S.T.frontal.landmarks[62], {1.5f, 3.f}, 20.f) +
                       smooth_warp(size, cheek, {0.6f, -0.67f}, 12.f);
   cv::Mat1f frontal;
-  cv::remap(lit, frontal, map_from_displacement(g), cv::noArray(), cv::INTER_CUBIC, cv::BORDER_REPLICATE);
+  cv::remap(lit, frontal, map_from_displacement(g), cv::noArray(), cv::INTER_CUBIC,
+            cv::BORDER_REPLICATE);
   const cv::Mat1b visible = S.T.shape.mask.clone();
   // The initial flow, as the pipeline makes it: the TPS from the mean fiducials to where the
   // frame shows them (y with y + g(y) = F, by fixed-point iteration).
@@ -103,20 +105,22 @@ TEST_CASE("driver flow: a frontalized face warped by a known smooth field is rec
   const cv::Mat2f w = flow.flow(frontal, visible, init);
   // projection(x) ~ frontal(x + w(x)) = lit(x + w + g(x + w)): the residual w + g(x + w).
   cv::Mat2f g_at;
-  cv::remap(g, g_at, map_from_displacement(w), cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+  cv::remap(g, g_at, map_from_displacement(w), cv::noArray(), cv::INTER_LINEAR,
+            cv::BORDER_REPLICATE);
   cv::Mat1b inner;
   cv::erode(S.T.shape.mask, inner, cv::Mat(), cv::Point(-1, -1), 8);
   double err = 0, before = 0, init_err = 0;
   int n = 0;
   cv::Mat2f g_init;
-  cv::remap(g, g_init, map_from_displacement(init), cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+  cv::remap(g, g_init, map_from_displacement(init), cv::noArray(), cv::INTER_LINEAR,
+            cv::BORDER_REPLICATE);
   for (int y = 0; y < size.height; ++y)
     for (int x = 0; x < size.width; ++x)
       if (inner(y, x) && cv::norm(g(y, x)) > 0.5)  // where the face moves
         err += cv::norm(w(y, x) + g_at(y, x)), before += cv::norm(g(y, x)), ++n,
-        init_err += cv::norm(init(y, x) + g_init(y, x));
+            init_err += cv::norm(init(y, x) + g_init(y, x));
   INFO("mean error " << err / n << " px (the fiducials' TPS alone: " << init_err / n
-       << " px) of a mean motion of " << before / n << " px over " << n << " px");
+                     << " px) of a mean motion of " << before / n << " px over " << n << " px");
   CHECK(err < init_err);  // the dense flow refines what the fiducials say
   CHECK(n > 1500);
   CHECK(err / n < 0.5);
@@ -134,7 +138,8 @@ TEST_CASE("driver flow: a change of light alone gives near-zero flow", "[driver_
     // The rank-4 relighting reproduces this light but for its attached shadows
     // (max(0, l.n) is outside the linear model): ~2-3 % of the image...
     const cv::Mat1f relit = relight(frontal, S.T.shape.mask, S.model);
-    const double rel = cv::norm(relit, frontal, cv::NORM_L2, inner) / cv::norm(frontal, cv::NORM_L2, inner);
+    const double rel =
+        cv::norm(relit, frontal, cv::NORM_L2, inner) / cv::norm(frontal, cv::NORM_L2, inner);
     INFO("relit relative error " << rel);
     CHECK(rel < 0.03);
     // ...so the flow sees no motion.
@@ -177,7 +182,8 @@ TEST_CASE("correspondence: a puppet that is the driver with a wider mouth, under
       g(y, x) = cv::Vec2f(-0.1f * (x - mouth.x), 0) * std::exp(-r2 / (2 * 25.f * 25.f));
     }
   cv::Mat1f p_avg;
-  cv::remap(p_lit, p_avg, map_from_displacement(g), cv::noArray(), cv::INTER_CUBIC, cv::BORDER_REPLICATE);
+  cv::remap(p_lit, p_avg, map_from_displacement(g), cv::noArray(), cv::INTER_CUBIC,
+            cv::BORDER_REPLICATE);
   auto to_bgr = [](const cv::Mat1f& m) {
     cv::Mat1b b;
     m.convertTo(b, CV_8U);

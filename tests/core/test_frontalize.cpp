@@ -58,8 +58,8 @@ TEST_CASE("frontalize: the warp undoes a rendered pose, and hides what the camer
   for (double yaw : {0.0, 35.0}) {
     const Pose truth = pose_from_angles({yaw, 5, 0}, {0, 0, 40});
     const cv::Mat3b photo = test::render_face(T.shape, texture, T.grid, truth, cam, kPhoto);
-    const Frontalization f =
-        frontalize(test::project_landmarks(T.frontal, truth, cam), kPhoto, T.frontal, T.grid, params);
+    const Frontalization f = frontalize(test::project_landmarks(T.frontal, truth, cam), kPhoto,
+                                        T.frontal, T.grid, params);
     cv::Mat3b warped;
     cv::remap(photo, warped, f.map, cv::noArray(), cv::INTER_LINEAR);
     cv::Mat1b check = interior & f.visible;

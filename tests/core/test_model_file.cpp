@@ -38,7 +38,8 @@ PersonaModel random_model(int photos) {
   m.singular_values = {100.f, 10.f, 5.f, 2.5f, 1.f};
   m.conditioning = 0.25;
   m.shape_from_photos = 0.375;
-  for (cv::Mat3b* a : {&m.average_frontal, &m.average_tps, &m.average_dense, &m.average_multiscale}) {
+  for (cv::Mat3b* a :
+       {&m.average_frontal, &m.average_tps, &m.average_dense, &m.average_multiscale}) {
     a->create(s);
     fill(*a);
   }
@@ -73,7 +74,8 @@ std::string read_bytes(const std::filesystem::path& p) {
 }
 
 void write_bytes(const std::filesystem::path& p, const std::string& b) {
-  std::ofstream(p, std::ios::binary | std::ios::trunc).write(b.data(), static_cast<std::streamsize>(b.size()));
+  std::ofstream(p, std::ios::binary | std::ios::trunc)
+      .write(b.data(), static_cast<std::streamsize>(b.size()));
 }
 
 }  // namespace
@@ -113,11 +115,13 @@ TEST_CASE("model file: the round trip is exact", "[model_file]") {
   }
   // Writing leaves no temporary file behind.
   for (const auto& e : std::filesystem::directory_iterator(path.parent_path()))
-    CHECK(e.path().filename().string().find(".persona_test_roundtrip.persona.tmp") == std::string::npos);
+    CHECK(e.path().filename().string().find(".persona_test_roundtrip.persona.tmp") ==
+          std::string::npos);
   std::filesystem::remove(path);
 }
 
-TEST_CASE("model file: damaged, foreign and future files are refused saying which", "[model_file]") {
+TEST_CASE("model file: damaged, foreign and future files are refused saying which",
+          "[model_file]") {
   const auto good = temp_file("good.persona");
   const auto bad = temp_file("bad.persona");
   io::write_model(random_model(2), good);
@@ -127,8 +131,9 @@ TEST_CASE("model file: damaged, foreign and future files are refused saying whic
     for (size_t cut : {size_t{4}, size_t{20}, bytes.size() / 2, bytes.size() - 1}) {
       write_bytes(bad, bytes.substr(0, cut));
       INFO("cut at " << cut);
-      CHECK_THROWS_WITH(io::read_model(bad),
-                        Contains(bad.string()) && (Contains("truncated") || Contains("not a persona model")));
+      CHECK_THROWS_WITH(
+          io::read_model(bad),
+          Contains(bad.string()) && (Contains("truncated") || Contains("not a persona model")));
     }
     write_bytes(bad, bytes.substr(0, bytes.size() / 2));
     CHECK_THROWS_WITH(io::read_model(bad), Contains("truncated"));

@@ -25,7 +25,8 @@ TEST_CASE("pose stage: a head turning through +-40 deg yaw is followed within 1 
   for (int i = 0; i <= 80; ++i) {
     const double yaw = -40 + i, pitch = 10 * std::sin(i * 0.1), roll = 5 * std::cos(i * 0.07);
     const Pose truth = pose_from_angles({yaw, pitch, roll}, {2.0 - 0.05 * i, 1.0, 45.0 + 0.1 * i});
-    rec.landmarks = i == 40 ? std::vector<cv::Point2f>{} : test::project_landmarks(T.frontal, truth, cam);
+    rec.landmarks =
+        i == 40 ? std::vector<cv::Point2f>{} : test::project_landmarks(T.frontal, truth, cam);
     stage.process(rec);
     if (i == 40) {
       CHECK_FALSE(rec.pose.has_value());

@@ -17,8 +17,7 @@ CanonicalGrid flat_grid(int w, int h) {
 
 }  // namespace
 
-TEST_CASE("transfer: the paper's blink closes a 1.5x taller eye by 1.5x the motion",
-          "[transfer]") {
+TEST_CASE("transfer: the paper's blink closes a 1.5x taller eye by 1.5x the motion", "[transfer]") {
   // Driver: a flat face, eye between the upper lid (row 25) and the lower lid (row 35),
   // 1 cm tall; its upper lid (rows 23-27, columns 15-45) moves down onto the lower lid.
   const CanonicalGrid dg = flat_grid(60, 60), pg = flat_grid(60, 100);
@@ -98,8 +97,8 @@ TEST_CASE("transfer: driver = puppet gives back the driver's deformation", "[tra
 
   RofState s;
   RofParams rp = params.rof;
-  const cv::Mat1f denoised = rof_huber(cv::Mat1f(len * T.grid.px_per_cm), T.shape.mask, rp, s) /
-                             T.grid.px_per_cm;
+  const cv::Mat1f denoised =
+      rof_huber(cv::Mat1f(len * T.grid.px_per_cm), T.shape.mask, rp, s) / T.grid.px_per_cm;
   double max_err = 0;
   for (int v = 0; v < size.height; ++v)
     for (int u = 0; u < size.width; ++u)

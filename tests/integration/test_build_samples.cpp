@@ -53,8 +53,9 @@ TEST_CASE("samples/obama: a model from the 9 cuts, its shape from the photos", "
   const double corr = correlation(m.mean_depth, t.depth, m.mask);
   cv::Mat1f diff = m.mean_depth - t.depth;
   const double rms = std::sqrt(cv::mean(diff.mul(diff), m.mask)[0]);
-  INFO("depth correlation with the template " << corr << ", RMS difference " << rms
-       << " cm of a " << hi - lo << " cm range; conditioning " << m.conditioning);
+  INFO("depth correlation with the template " << corr << ", RMS difference " << rms << " cm of a "
+                                              << hi - lo << " cm range; conditioning "
+                                              << m.conditioning);
   CHECK(corr > 0.8);
   CHECK(rms > 0.01 * (hi - lo));  // it comes from the photos, not the template
 

@@ -7,11 +7,11 @@
 #include <fstream>
 #include <thread>
 
+#include <fcntl.h>
+#include <sys/wait.h>
+#include <unistd.h>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
-#include <sys/wait.h>
-#include <fcntl.h>
-#include <unistd.h>
 
 #include "run_command.hpp"
 
@@ -23,7 +23,6 @@ namespace {
 
 const fs::path kSamples = PERSONA_SAMPLES_DIR;
 const fs::path kModels = PERSONA_TEST_MODELS_DIR;
-
 
 bool has_temp_files(const fs::path& dir) {
   for (const auto& e : fs::directory_iterator(dir))
@@ -63,8 +62,8 @@ TEST_CASE("cli: bad configuration is refused naming the key", "[cli]") {
 }
 
 TEST_CASE("cli: an unwritable output fails before any work", "[cli]") {
-  const auto r = run_command(persona_cmd("build " + (kSamples / "obama").string() +
-                                         " -o /nonexistent/folder/m.persona"));
+  const auto r = run_command(
+      persona_cmd("build " + (kSamples / "obama").string() + " -o /nonexistent/folder/m.persona"));
   CHECK(r.exit_code == 1);
   CHECK_THAT(r.output, Contains("/nonexistent/folder/m.persona") && Contains("cannot write"));
   CHECK_THAT(r.output, !Contains("accepted"));
@@ -88,7 +87,8 @@ TEST_CASE("cli: a collection without a usable face exits non-zero, skipping bad 
   CHECK_FALSE(fs::exists(out));
   CHECK_FALSE(has_temp_files(out.parent_path()));
 
-  const auto missing = run_command(persona_cmd("build " + (dir / "absent").string() + " -o " + out.string()));
+  const auto missing =
+      run_command(persona_cmd("build " + (dir / "absent").string() + " -o " + out.string()));
   CHECK(missing.exit_code == 1);
   CHECK_THAT(missing.output, Contains("absent: no such file or folder"));
   fs::remove_all(dir);
@@ -96,8 +96,9 @@ TEST_CASE("cli: a collection without a usable face exits non-zero, skipping bad 
 
 TEST_CASE("cli: a single still is too few photos, said plainly", "[cli]") {
   const fs::path dir = fresh_dir("still");
-  const auto r = run_command(persona_cmd("build " + (kSamples / "stills" / "astronaut.png").string() +
-                                         " -o " + (dir / "m.persona").string()));
+  const auto r =
+      run_command(persona_cmd("build " + (kSamples / "stills" / "astronaut.png").string() + " -o " +
+                              (dir / "m.persona").string()));
   INFO(r.output);
   CHECK(r.exit_code == 1);
   CHECK_THAT(r.output, Contains("only 1 usable face photo,"));
@@ -136,7 +137,8 @@ TEST_CASE("cli: inspect prints, exports and draws a model", "[cli]") {
   auto r = run_command(persona_cmd("inspect --json " + model.string()));
   REQUIRE(r.exit_code == 0);
   const auto j = nlohmann::json::parse(r.output);
-  for (const char* key : {"format_version", "grid", "photos", "rejected", "params"}) CHECK(j.contains(key));
+  for (const char* key : {"format_version", "grid", "photos", "rejected", "params"})
+    CHECK(j.contains(key));
   CHECK(j["grid"] == nlohmann::json::array({194, 244}));
   CHECK(j["photos"].get<int>() >= 20);
 

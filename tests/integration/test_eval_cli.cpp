@@ -21,7 +21,6 @@ namespace {
 const fs::path kSamples = PERSONA_SAMPLES_DIR;
 const fs::path kModels = PERSONA_TEST_MODELS_DIR;
 
-
 std::string q(const fs::path& p) {
   std::string s = "'";  // appended, not "'" + ...: g++ 12 warns (-Wrestrict) falsely on that
   s += p.string();

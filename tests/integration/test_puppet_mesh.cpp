@@ -4,23 +4,24 @@
 
 #include <filesystem>
 
+#include "eval/metrics.hpp"
 #include "face/canonical.hpp"
 #include "face/face_template.hpp"
 #include "face/landmarks.hpp"
-#include "geometry/bilinear.hpp"
 #include "filters/driver_flow.hpp"
 #include "filters/mesh_render.hpp"
-#include "geometry/rigid_align.hpp"
 #include "filters/pose.hpp"
 #include "filters/track.hpp"
 #include "filters/transfer.hpp"
-#include "eval/metrics.hpp"
+#include "geometry/bilinear.hpp"
+#include "geometry/rigid_align.hpp"
 #include "io/media/video_reader.hpp"
 #include "io/model_file.hpp"
 
 using namespace persona;
 
-TEST_CASE("puppet mesh: the Obama model's lips follow the AOC driver's", "[integration][puppet_mesh]") {
+TEST_CASE("puppet mesh: the Obama model's lips follow the AOC driver's",
+          "[integration][puppet_mesh]") {
   const std::filesystem::path models = PERSONA_TEST_MODELS_DIR;
   const PersonaModel driver = io::read_model(models / "aoc.persona");
   const PersonaModel puppet = io::read_model(models / "obama.persona");
@@ -38,7 +39,8 @@ TEST_CASE("puppet mesh: the Obama model's lips follow the AOC driver's", "[integ
   // The yardstick for head pose, as persona eval uses it: PnP of 49 fiducials against the
   // template, for the driver's landmarks and for the puppet's fiducials as rendered.
   const FaceTemplate tmpl = load_face_template(data_dir() / "template");
-  const auto tmpl3d = lift(template_landmarks(tmpl, puppet.grid), template_shape(tmpl, puppet.grid).depth, puppet.grid);
+  const auto tmpl3d = lift(template_landmarks(tmpl, puppet.grid),
+                           template_shape(tmpl, puppet.grid).depth, puppet.grid);
   // Head pose from the points expression does not move (nose, eye corners): the mouth and
   // brows would read an open mouth or raised brows as a nod.
   const std::vector<int> rigid = {27, 28, 29, 30, 31, 32, 33, 34, 35, 36, 39, 42, 45};
@@ -74,13 +76,12 @@ TEST_CASE("puppet mesh: the Obama model's lips follow the AOC driver's", "[integ
     yaw_error.push_back(std::abs(hd.yaw - hp.yaw));
     roll_error.push_back(std::abs(hd.roll - hp.roll));
     pitch_offset.push_back(hp.pitch - hd.pitch);
-
   }
   REQUIRE(driver_open.size() == 200);
   const double r = eval::correlate(driver_open, puppet_open, 0).r;
   const auto [lo, hi] = std::minmax_element(puppet_open.begin(), puppet_open.end());
   INFO("inner-lip opening: driver vs puppet mesh Pearson " << r << "; puppet opening " << *lo
-       << " to " << *hi << " cm");
+                                                           << " to " << *hi << " cm");
   CHECK(r > 0.8);
   // The rendered head turns (yaw) and tilts (roll) with the driver's. Pitch is not asserted:
   // this yardstick reads the two faces' different vertical proportions (nose length, eye to
@@ -89,8 +90,9 @@ TEST_CASE("puppet mesh: the Obama model's lips follow the AOC driver's", "[integ
     std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
     return v[v.size() / 2];
   };
-  INFO("rendered head vs the driver's: median |yaw| error " << median(yaw_error) << " deg, |roll| "
-       << median(roll_error) << " deg; median pitch offset " << median(pitch_offset) << " deg");
+  INFO("rendered head vs the driver's: median |yaw| error "
+       << median(yaw_error) << " deg, |roll| " << median(roll_error) << " deg; median pitch offset "
+       << median(pitch_offset) << " deg");
   CHECK(median(yaw_error) < 3.0);
   CHECK(median(roll_error) < 3.0);
 }

@@ -4,9 +4,9 @@
 #include <filesystem>
 #include <fstream>
 
+#include <unistd.h>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgproc.hpp>
-#include <unistd.h>
 
 #include "io/media/video_reader.hpp"
 #include "run_command.hpp"
@@ -21,16 +21,15 @@ namespace {
 const fs::path kModels = PERSONA_TEST_MODELS_DIR;
 const std::string kClip = std::string(PERSONA_SAMPLES_DIR) + "/aoc/aoc.mp4";
 
-
 }  // namespace
 
 TEST_CASE("run --mode mesh: every frame out, the puppet drawn over the driver's face",
           "[integration][run_mesh]") {
   const fs::path dir = fresh_dir("run");
-  const auto r = run_command(persona_cmd("run -i " + kClip + " -o " + (dir / "out.mp4").string() +
-                                         " --mode mesh --puppet " + (kModels / "obama.persona").string() +
-                                         " --driver-model " + (kModels / "aoc.persona").string() +
-                                         " --stats " + (dir / "s.json").string()));
+  const auto r = run_command(persona_cmd(
+      "run -i " + kClip + " -o " + (dir / "out.mp4").string() + " --mode mesh --puppet " +
+      (kModels / "obama.persona").string() + " --driver-model " +
+      (kModels / "aoc.persona").string() + " --stats " + (dir / "s.json").string()));
   INFO(r.output);
   REQUIRE(r.exit_code == 0);
   const auto stats = nlohmann::json::parse(std::ifstream(dir / "s.json"));
@@ -47,8 +46,8 @@ TEST_CASE("run --mode mesh: every frame out, the puppet drawn over the driver's 
     cv::Mat d;
     cv::absdiff(a, b, d);
     face_diff += cv::mean(d(cv::Rect(206, 206, 100, 100)))[0];  // the middle of the face
-    corner_diff += cv::mean(d(cv::Rect(0, 0, 60, 60)))[0];     // the flag behind her
-    mark_diff += cv::mean(d(cv::Rect(470, 492, 30, 10)))[0];   // the label's box
+    corner_diff += cv::mean(d(cv::Rect(0, 0, 60, 60)))[0];      // the flag behind her
+    mark_diff += cv::mean(d(cv::Rect(470, 492, 30, 10)))[0];    // the label's box
     ++frames;
   }
   CHECK(frames == 200);
@@ -92,7 +91,8 @@ TEST_CASE("run --mode mesh: missing or misused models are refused before any out
                               " --driver-model " + obama));
   CHECK(r.exit_code == 1);
   CHECK_THAT(r.output, Contains("both the puppet and the driver model"));
-  r = run_command(persona_cmd("run -i - " + out + " --mode mesh --puppet " + obama + " < " + kClip));
+  r = run_command(
+      persona_cmd("run -i - " + out + " --mode mesh --puppet " + obama + " < " + kClip));
   CHECK(r.exit_code == 1);
   CHECK_THAT(r.output, Contains("needs its model: --driver-model"));
   std::ofstream(dir / "junk.persona") << "not a model";

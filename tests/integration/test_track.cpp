@@ -2,16 +2,16 @@
 // the mouth.
 #include <catch2/catch.hpp>
 
-
-#include "filters/track.hpp"
 #include "eval/metrics.hpp"
+#include "filters/track.hpp"
 #include "io/media/video_reader.hpp"
 
 using namespace persona;
 
 namespace {
 
-std::vector<std::vector<cv::Point2f>> track_clip(const std::string& path, bool smooth, int* full = nullptr) {
+std::vector<std::vector<cv::Point2f>> track_clip(const std::string& path, bool smooth,
+                                                 int* full = nullptr) {
   Config cfg = Config::load_default();
   cfg.set(std::string("track.smoothing=") + (smooth ? "one_euro" : "none"));
   TrackStage stage(TrackParams::from_config(cfg));
@@ -28,7 +28,6 @@ std::vector<std::vector<cv::Point2f>> track_clip(const std::string& path, bool s
   if (full) *full = stage.full_detections();
   return out;
 }
-
 
 }  // namespace
 
@@ -62,8 +61,8 @@ TEST_CASE("track: aoc.mp4 has a face on every frame, calm when still, mouth foll
   }
   double smooth_sum = 0;
   for (size_t i = best; i < best + 25; ++i) smooth_sum += motion(smooth, i);
-  INFO("stillest second from frame " << best << ": eye-corner motion " << best_sum
-       << " px raw, " << smooth_sum << " px smoothed");
+  INFO("stillest second from frame " << best << ": eye-corner motion " << best_sum << " px raw, "
+                                     << smooth_sum << " px smoothed");
   CHECK(smooth_sum * 2 <= best_sum);
 
   // The mouth's opening (inner lips 62-66) still follows.
