@@ -40,12 +40,28 @@ const cv::Mat1f& rof_huber(const cv::Mat1f& g, const cv::Mat1b& mask, const RofP
                            RofState& state) {
   assert(g.size() == mask.size());
   const int W = g.cols, H = g.rows;
-  if (state.f.size() != g.size() || state.p.size() != g.size()) {
+  if (state.f.size() != g.size()) {
     state.f = g.clone();
-    state.p = cv::Mat2f::zeros(g.size());
+    state.px = cv::Mat1f::zeros(g.size());
+    state.py = cv::Mat1f::zeros(g.size());
+  }
+  if (state.mask.size() != mask.size() || cv::norm(state.mask, mask, cv::NORM_INF) != 0) {
+    // Branch-free inner loops run over planes: edge weights and the data mask.
+    state.mask = mask.clone();
+    state.ex.create(H, W), state.ey.create(H, W), state.m.create(H, W);
+    for (int y = 0; y < H; ++y)
+      for (int x = 0; x < W; ++x) {
+        state.ex(y, x) = edge_x(mask, y, x) ? 1.f : 0.f;
+        state.ey(y, x) = edge_y(mask, y, x) ? 1.f : 0.f;
+        state.m(y, x) = mask(y, x) ? 1.f : 0.f;
+      }
+    state.px = state.px.mul(state.ex);
+    state.py = state.py.mul(state.ey);
   }
   cv::Mat1f& f = state.f;
   g.copyTo(f, ~mask);
+  const cv::Mat1f &ex = state.ex, &ey = state.ey, &m = state.m;
+  cv::Mat1f &px = state.px, &py = state.py;
 
   // Alg. 3 of Chambolle & Pock: the data term is 1-strongly convex (gamma = 1) and the dual
   // of the Huber term (eps / weight)-strongly convex (delta); mu = 2 sqrt(gamma delta) / L
@@ -59,17 +75,6 @@ const cv::Mat1f& rof_huber(const cv::Mat1f& g, const cv::Mat1b& mask, const RofP
   const float radius = static_cast<float>(lambda);
   const float inv_1_tau = 1 / (1 + tau);
 
-  // Branch-free inner loops over planes: edge weights (1 between two mask pixels, else 0),
-  // the data mask, and the dual field split into its components.
-  cv::Mat1f ex(H, W), ey(H, W), m(H, W), px(H, W), py(H, W);
-  for (int y = 0; y < H; ++y)
-    for (int x = 0; x < W; ++x) {
-      ex(y, x) = edge_x(mask, y, x) ? 1.f : 0.f;
-      ey(y, x) = edge_y(mask, y, x) ? 1.f : 0.f;
-      m(y, x) = mask(y, x) ? 1.f : 0.f;
-      px(y, x) = state.p(y, x)[0] * ex(y, x);
-      py(y, x) = state.p(y, x)[1] * ey(y, x);
-    }
   cv::Mat1f f_bar = f.clone();
   std::vector<float> zero(W, 0.f);
 
@@ -105,8 +110,6 @@ const cv::Mat1f& rof_huber(const cv::Mat1f& g, const cv::Mat1b& mask, const RofP
       }
     }
   }
-  for (int y = 0; y < H; ++y)
-    for (int x = 0; x < W; ++x) state.p(y, x) = {px(y, x), py(y, x)};
   return f;
 }
 

@@ -17,10 +17,13 @@ struct RofParams {
   int iterations = 30;    ///< primal-dual iterations per solve
 };
 
-/// Solver state kept between frames: the primal solution and its dual field.
+/// Solver state kept between frames: the primal solution, its dual field, and the planes
+/// derived from the mask (rebuilt only when the mask changes).
 struct RofState {
-  cv::Mat1f f;  ///< the last solution
-  cv::Mat2f p;  ///< its dual variable (the scaled gradient direction)
+  cv::Mat1f f;          ///< the last solution
+  cv::Mat1f px, py;     ///< its dual variable (the scaled gradient direction), by component
+  cv::Mat1b mask;       ///< the mask the planes below were made from
+  cv::Mat1f ex, ey, m;  ///< 1 on edges between two mask pixels, and on mask pixels; else 0
 };
 
 /// Denoises g (CV_32F) inside mask (CV_8U, 255 = data). `state` warm-starts the solve when it
