@@ -41,6 +41,19 @@ const nlohmann::json& at(const nlohmann::json& j, const std::string& dotted) {
   return *n;
 }
 
+// The keys scripts rely on (issue 6): every report has them, measured or null.
+void check_stable_keys(const nlohmann::json& j) {
+  for (const char* key :
+       {"frames", "expression.mouth_corr", "expression.eye_corr", "expression.residual",
+        "pose.median_deg", "pose.p95_deg", "identity.puppet_share", "stability.ratio",
+        "stability.flicker", "self_reenactment.psnr", "self_reenactment.ssim",
+        "self_reenactment.baseline_psnr", "self_reenactment.baseline_ssim", "coverage.tracked",
+        "coverage.fallback", "coverage.dropped"}) {
+    INFO(key);
+    CHECK_NOTHROW(at(j, key));
+  }
+}
+
 }  // namespace
 
 TEST_CASE("persona eval: a passthrough run of aoc.mp4 measured, --require fails with exit 3",
@@ -64,15 +77,7 @@ TEST_CASE("persona eval: a passthrough run of aoc.mp4 measured, --require fails 
   CHECK_THAT(r.output, Contains("mouth opening correlation"));
 
   const auto j = read_json(dir / "eval.json");
-  for (const char* key :
-       {"frames", "expression.mouth_corr", "expression.eye_corr", "expression.residual",
-        "pose.median_deg", "pose.p95_deg", "identity.puppet_share", "stability.ratio",
-        "stability.flicker", "self_reenactment.psnr", "self_reenactment.ssim",
-        "self_reenactment.baseline_psnr", "self_reenactment.baseline_ssim", "coverage.tracked",
-        "coverage.fallback", "coverage.dropped"}) {
-    INFO(key);
-    CHECK_NOTHROW(at(j, key));
-  }
+  check_stable_keys(j);
   // Passthrough re-encodes the frames, so the figures are near, not at, their ideal.
   CHECK(at(j, "frames") == 200);
   CHECK(at(j, "expression.mouth_corr").get<double>() > 0.9);
@@ -221,15 +226,7 @@ TEST_CASE("persona eval without --output makes it by a mesh run and measures it"
   INFO(r.output);
   REQUIRE(r.exit_code == 0);
   const auto j = read_json(dir / "eval.json");
-  for (const char* key :
-       {"frames", "expression.mouth_corr", "expression.eye_corr", "expression.residual",
-        "pose.median_deg", "pose.p95_deg", "identity.puppet_share", "stability.ratio",
-        "stability.flicker", "self_reenactment.psnr", "self_reenactment.ssim",
-        "self_reenactment.baseline_psnr", "self_reenactment.baseline_ssim", "coverage.tracked",
-        "coverage.fallback", "coverage.dropped"}) {
-    INFO(key);
-    CHECK_NOTHROW(at(j, key));
-  }
+  check_stable_keys(j);
   CHECK(at(j, "frames") == 200);
   CHECK(at(j, "coverage.dropped") == 0);  // from the made run's statistics
   // --stats belongs to a given --output, --mode to a made one.
