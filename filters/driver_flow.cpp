@@ -8,10 +8,13 @@ DriverFlowStage::DriverFlowStage(const PersonaModel& driver, const DriverFlowPar
 void DriverFlowStage::process(FrameRecord& frame) {
   if (!frame.pose || frame.landmarks.empty()) {
     frame.driver_delta.release();
+    frame.driver_fiducials.clear();
     return;
   }
-  frame.driver_delta =
-      flow_.process(frame.image, frame.landmarks, *frame.pose, frame.camera).delta.clone();
+  const DriverFlow::Result& r =
+      flow_.process(frame.image, frame.landmarks, *frame.pose, frame.camera);
+  frame.driver_delta = r.delta.clone();
+  frame.driver_fiducials = r.fiducials;
 }
 
 }  // namespace persona

@@ -28,7 +28,9 @@ struct FrameRecord {
   std::optional<Pose> pose;            // pose: the driver's head in the camera
   Camera camera;                       // pose: the camera assumed for the frame
   cv::Mat3f driver_delta;              // driver_flow: 3-D translation field on the driver mesh (cm)
-  cv::Mat3f puppet_displacement;       // transfer: displacement of the puppet's mean mesh (cm)
+  std::vector<cv::Point2f> driver_fiducials;  // driver_flow: the 49 fiducials on the driver grid
+  cv::Mat3f puppet_displacement;  // transfer: displacement of the puppet's mean mesh (cm)
+  cv::Mat3f texture;              // texture: the puppet's texture for this frame (BGR, 0-255)
 };
 
 using RecordPtr = std::shared_ptr<FrameRecord>;

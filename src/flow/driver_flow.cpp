@@ -108,7 +108,9 @@ const DriverFlow::Result& DriverFlow::process(const cv::Mat& frame,
   g8.convertTo(r.frontal, CV_32F);
 
   // The initial flow: the TPS taking the mean fiducials to where this frame's are on the grid.
-  std::vector<cv::Point2f> mean, now;
+  std::vector<cv::Point2f> mean;
+  std::vector<cv::Point2f>& now = r.fiducials;
+  now.clear();
   for (int i : kFiducialIndices) {
     mean.push_back(driver_.mean_fiducials[i]);
     now.push_back(invert_map(map, landmarks[i], driver_.mean_fiducials[i]));

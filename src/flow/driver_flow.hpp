@@ -42,6 +42,7 @@ class DriverFlow {
     cv::Mat1f projection;  ///< its relit mean expression
     cv::Mat2f flow;        ///< projection(x) ~ frontal(x + flow(x)), grid px
     cv::Mat3f delta;       ///< the 3-D translation field on the driver's mean mesh, cm
+    std::vector<cv::Point2f> fiducials;  ///< the frame's 49 fiducials on the grid
   };
 
   /// One frame (BGR) with its 68 landmarks, pose and camera.
