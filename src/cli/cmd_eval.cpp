@@ -24,6 +24,7 @@
 #include "cli/exit_status.hpp"
 #include "cli/interrupt.hpp"
 #include "cli/progress.hpp"
+#include "cli/puppet_stages.hpp"
 #include "cli/run_pipeline.hpp"
 #include "cli/temp_dir.hpp"
 #include "eval/baseline.hpp"
@@ -41,7 +42,7 @@ namespace {
 using nlohmann::json;
 
 struct EvalOptions {
-  std::string driver, output, reference, stats, mode = "mesh";
+  std::string driver, output, reference, stats, mode = "composite";
   std::filesystem::path puppet, driver_model, json_path, plots;
   std::vector<std::string> requirements;
   ConfigOptions config;
@@ -438,7 +439,7 @@ void add_eval_command(CLI::App& app) {
                   "PSNR/SSIM of the output and of baseline 1 against it, frame by frame");
   cmd->add_option("--mode", o->mode, "Without --output: the mode of the run that makes it")
       ->capture_default_str()
-      ->check(CLI::IsMember({"passthrough", "mesh"}))
+      ->check(CLI::IsMember(run_modes()))
       ->excludes(output);
   cmd->add_option("--stats", o->stats, "The run's --stats JSON: coverage counts and latency plot")
       ->check(CLI::ExistingFile)

@@ -3,6 +3,7 @@
 #include <memory>
 
 #include "cli/command.hpp"
+#include "cli/puppet_stages.hpp"
 #include "cli/run_pipeline.hpp"
 
 namespace persona::cli {
@@ -17,7 +18,7 @@ void add_run_command(CLI::App& app) {
                   "Output: file (container from the extension), '-' (stdout) or /dev/videoN")
       ->required();
   cmd->add_option("--mode", o->mode, "What the graph does (default: run.mode)")
-      ->check(CLI::IsMember({"passthrough", "mesh"}));
+      ->check(CLI::IsMember(run_modes()));
   cmd->add_option("--puppet", o->puppet, "The puppet's model (persona build), for the puppet modes")
       ->check(CLI::ExistingFile);
   cmd->add_option("--driver-model", o->driver_model,

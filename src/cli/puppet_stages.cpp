@@ -6,7 +6,9 @@
 #include "filters/driver_flow.hpp"
 #include "filters/mesh_render.hpp"
 #include "filters/pose.hpp"
+#include "filters/render.hpp"
 #include "filters/synthetic_mark.hpp"
+#include "filters/texture.hpp"
 #include "filters/track.hpp"
 #include "filters/transfer.hpp"
 #include "io/model_cache.hpp"
@@ -14,8 +16,23 @@
 
 namespace persona::cli {
 
+const std::vector<std::string>& run_modes() {
+  static const std::vector<std::string> modes = {"auto", "passthrough", "mesh",
+                                                 "face", "composite",   "side-by-side"};
+  return modes;
+}
+
+std::string run_mode(const std::string& option, bool have_puppet, const Config& cfg) {
+  const std::string mode = option.empty()
+                               ? cfg.choice("run.mode", {"auto", "passthrough", "mesh", "face",
+                                                         "composite", "side-by-side"})
+                               : option;
+  if (mode != "auto") return mode;
+  return have_puppet ? "composite" : "passthrough";
+}
+
 bool is_puppet_mode(const std::string& mode) {
-  return mode == "mesh";
+  return mode == "mesh" || mode == "face" || mode == "composite" || mode == "side-by-side";
 }
 
 std::unique_ptr<PuppetModels> load_puppet_models(const std::filesystem::path& puppet,
@@ -54,7 +71,14 @@ std::vector<std::unique_ptr<Stage>> puppet_stages(const std::string& mode, const
   corr.alpha = cfg.real("driver_flow.alpha", 0.0, 1000.0);
   stages.push_back(std::make_unique<TransferStage>(
       m.driver, m.puppet, TransferParams::from_config(cfg, m.puppet.grid), corr));
-  stages.push_back(std::make_unique<MeshRenderStage>(m.puppet, m.driver, no_face_policy(cfg)));
+  if (mode == "mesh") {
+    stages.push_back(std::make_unique<MeshRenderStage>(m.puppet, m.driver, no_face_policy(cfg)));
+  } else {
+    stages.push_back(
+        std::make_unique<TextureStage>(m.puppet, m.driver, TextureParams::from_config(cfg)));
+    stages.push_back(
+        std::make_unique<RenderStage>(m.puppet, m.driver, RenderParams::from_config(cfg, mode)));
+  }
   if (cfg.boolean("run.visible_mark"))
     stages.push_back(std::make_unique<SyntheticMarkStage>(cfg.string("run.mark_text")));
   return stages;

@@ -19,6 +19,13 @@ struct PuppetModels {
   PersonaModel driver;
 };
 
+/// Every value of --mode and run.mode.
+const std::vector<std::string>& run_modes();
+
+/// The mode a run uses: --mode when given, else run.mode, where "auto" means "composite"
+/// with a puppet and "passthrough" without one.
+std::string run_mode(const std::string& option, bool have_puppet, const Config& cfg);
+
 /// Modes that drive a puppet (they need --puppet and a driver model).
 bool is_puppet_mode(const std::string& mode);
 
@@ -29,7 +36,7 @@ std::unique_ptr<PuppetModels> load_puppet_models(const std::filesystem::path& pu
                                                  const std::filesystem::path& driver_model,
                                                  const std::string& input, const Config& cfg);
 
-/// track -> pose -> driver_flow -> transfer -> render, for `mode` ("mesh").
+/// track -> pose -> driver_flow -> transfer [-> texture] -> render, for a puppet mode.
 std::vector<std::unique_ptr<Stage>> puppet_stages(const std::string& mode, const PuppetModels& m,
                                                   const Config& cfg);
 

@@ -29,6 +29,12 @@ bool is_v4l2_device(const std::string& url) {
   return url.rfind("/dev/video", 0) == 0;
 }
 
+std::string seconds(double s) {
+  char text[32];
+  std::snprintf(text, sizeof text, "%g", s);
+  return text;
+}
+
 std::vector<std::unique_ptr<Stage>> make_stages(const std::string& mode, const PuppetModels* models,
                                                 const Config& cfg) {
   if (models) return puppet_stages(mode, *models, cfg);
@@ -69,8 +75,12 @@ struct Source {
   FrameFormat format;
   io::OutputVideo video;  // time base, rate and colours the output keeps
 
+  std::string url;
+  double timeout_s;  // run.input_timeout_s
+
   Source(const std::string& url, const Config& cfg, const RunOptions& o,
-         std::function<bool()> stop) {
+         std::function<bool()> stop)
+      : url(url), timeout_s(cfg.real("run.input_timeout_s", 0, 86400)) {
     if (is_v4l2_device(url)) {
       camera = std::make_unique<io::V4l2Capture>(url, capture_request(cfg, o));
       const io::CaptureFormat& f = camera->format();
@@ -80,7 +90,8 @@ struct Source {
       return;
     }
     media = std::make_unique<io::MediaInput>(
-        url, static_cast<int>(cfg.integer("run.decoder_threads", 0, 64)), std::move(stop));
+        url, static_cast<int>(cfg.integer("run.decoder_threads", 0, 64)), std::move(stop),
+        timeout_s);
     const io::VideoInfo& info = media->info();
     const AVStream& s = media->video_stream();
     format = {info.width, info.height, info.fps};
@@ -95,7 +106,19 @@ struct Source {
     if (camera)
       return [this, &stop,
               first = std::optional<FrameClock::time_point>()](FrameRecord& r) mutable {
-        if (!camera->read(r.image, r.arrival, stop)) return false;
+        const auto since = FrameClock::now();
+        const std::chrono::duration<double> timeout(timeout_s);
+        bool stalled = false;
+        const auto give_up = [&] {
+          stalled = timeout_s > 0 && FrameClock::now() - since > timeout;
+          return stop() || stalled;
+        };
+        if (!camera->read(r.image, r.arrival, give_up)) {
+          if (stalled && !stop())
+            throw std::runtime_error(url + ": no frame for " + seconds(timeout_s) +
+                                     " s; the input stalled (run.input_timeout_s)");
+          return false;
+        }
         if (!first) first = r.arrival;
         r.pts = std::chrono::duration_cast<std::chrono::microseconds>(r.arrival - *first).count();
         return true;
@@ -183,8 +206,7 @@ class StatusLine {
 
 void run_pipeline(const RunOptions& o) {
   const Config cfg = o.config.load();
-  const std::string mode =
-      o.mode.empty() ? cfg.choice("run.mode", {"passthrough", "mesh"}) : o.mode;
+  const std::string mode = run_mode(o.mode, !o.puppet.empty(), cfg);
   const auto& stop = install_interrupt_handler();
   // Our messages name the file and the problem; libav's detail would repeat them.
   av_log_set_level(AV_LOG_FATAL);
@@ -197,7 +219,16 @@ void run_pipeline(const RunOptions& o) {
   // The models first: a bad model fails before any output exists.
   const std::unique_ptr<PuppetModels> models =
       is_puppet_mode(mode) ? load_puppet_models(o.puppet, o.driver_model, o.input, cfg) : nullptr;
-  Source source(o.input, cfg, o, stopping);
+  // A stop while the input is opened (a pipe or URL that is slow to answer) ends the run
+  // before any output exists.
+  Source source = [&] {
+    try {
+      return Source(o.input, cfg, o, stopping);
+    } catch (const std::exception&) {
+      if (stopping()) throw Interrupted();
+      throw;
+    }
+  }();
   const bool live = source.camera != nullptr;
   PipelineSettings settings;
   settings.policy = live ? SourcePolicy::live : SourcePolicy::file;

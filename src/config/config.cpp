@@ -193,6 +193,25 @@ std::string Config::string(std::string_view key) const {
   return n.as_string()->get();
 }
 
+std::array<int, 3> Config::rgb(std::string_view key) const {
+  const std::string v = string(key);
+  std::array<int, 3> c{};
+  const auto hex = [](char h) {
+    return h >= '0' && h <= '9'   ? h - '0'
+           : h >= 'a' && h <= 'f' ? h - 'a' + 10
+           : h >= 'A' && h <= 'F' ? h - 'A' + 10
+                                  : -1;
+  };
+  bool ok = v.size() == 7 && v[0] == '#';
+  for (int k = 0; ok && k < 3; ++k) {
+    const int hi = hex(v[1 + 2 * k]), lo = hex(v[2 + 2 * k]);
+    ok = hi >= 0 && lo >= 0;
+    c[k] = 16 * hi + lo;
+  }
+  if (!ok) fail(key, "= \"" + v + "\" is not a colour #rrggbb");
+  return c;
+}
+
 std::string Config::choice(std::string_view key,
                            std::initializer_list<std::string_view> choices) const {
   std::string v = string(key);

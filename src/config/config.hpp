@@ -3,6 +3,7 @@
 // keys that exist there, with values of the same type.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <filesystem>
 #include <initializer_list>
@@ -35,6 +36,8 @@ class Config {
   bool boolean(std::string_view key) const;
   std::string string(std::string_view key) const;
   std::string choice(std::string_view key, std::initializer_list<std::string_view> choices) const;
+  /// A colour written "#rrggbb": its red, green and blue, 0-255.
+  std::array<int, 3> rgb(std::string_view key) const;
 
   /// The effective configuration as TOML (stored in models and stats).
   std::string to_toml() const;

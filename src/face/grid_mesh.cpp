@@ -1,24 +1,27 @@
 #include "face/grid_mesh.hpp"
 
 #include <algorithm>
+#include <cassert>
 
 namespace persona {
 
-GridMesh grid_mesh(const cv::Mat1f& depth, const cv::Mat1b& mask, const CanonicalGrid& grid) {
+GridMesh grid_mesh(const cv::Mat1f& depth, const cv::Mat1b& mask, const CanonicalGrid& grid,
+                   int step) {
+  assert(step >= 1);
   GridMesh m;
   m.vertex_index = cv::Mat1i(mask.size(), -1);
-  for (int v = 0; v < mask.rows; ++v)
-    for (int u = 0; u < mask.cols; ++u)
+  for (int v = 0; v < mask.rows; v += step)
+    for (int u = 0; u < mask.cols; u += step)
       if (mask(v, u)) {
         m.vertex_index(v, u) = static_cast<int>(m.vertices.size());
         m.vertices.push_back(grid.point(static_cast<float>(u), static_cast<float>(v), depth(v, u)));
         m.grid_uv.emplace_back(static_cast<float>(u), static_cast<float>(v));
       }
   // Rows grow downwards and y upwards, so (a, c, b) is counter-clockwise seen from +z.
-  for (int v = 0; v + 1 < mask.rows; ++v)
-    for (int u = 0; u + 1 < mask.cols; ++u) {
-      const int a = m.vertex_index(v, u), b = m.vertex_index(v, u + 1);
-      const int c = m.vertex_index(v + 1, u), d = m.vertex_index(v + 1, u + 1);
+  for (int v = 0; v + step < mask.rows; v += step)
+    for (int u = 0; u + step < mask.cols; u += step) {
+      const int a = m.vertex_index(v, u), b = m.vertex_index(v, u + step);
+      const int c = m.vertex_index(v + step, u), d = m.vertex_index(v + step, u + step);
       if (a >= 0 && c >= 0 && d >= 0) m.triangles.emplace_back(a, c, d);
       if (a >= 0 && d >= 0 && b >= 0) m.triangles.emplace_back(a, d, b);
     }

@@ -17,7 +17,10 @@ struct GridMesh {
   cv::Mat1i vertex_index;             ///< grid pixel -> vertex, -1 outside the mask
 };
 
-GridMesh grid_mesh(const cv::Mat1f& depth, const cv::Mat1b& mask, const CanonicalGrid& grid);
+/// step > 1 keeps every step-th grid row and column (a coarser mesh over the same surface;
+/// its texture coordinates still address the full grid).
+GridMesh grid_mesh(const cv::Mat1f& depth, const cv::Mat1b& mask, const CanonicalGrid& grid,
+                   int step = 1);
 
 /// Lambertian shading of a depth map (light from the viewer's upper left), 0-255, for
 /// looking at shapes.

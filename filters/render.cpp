@@ -1,0 +1,222 @@
+#include "filters/render.hpp"
+
+#include <algorithm>
+
+#include <opencv2/imgproc.hpp>
+
+#include "face/landmarks.hpp"
+#include "geometry/rigid_align.hpp"
+#include "transfer/deformation_transfer.hpp"
+
+namespace persona {
+
+RenderParams RenderParams::from_config(const Config& cfg, const std::string& mode) {
+  RenderParams p;
+  if (mode == "face")
+    p.mode = OutputMode::face;
+  else if (mode == "composite")
+    p.mode = OutputMode::composite;
+  else if (mode == "side-by-side")
+    p.mode = OutputMode::side_by_side;
+  else
+    throw std::invalid_argument("render: not an output mode: " + mode);
+  p.no_face = no_face_policy(cfg);
+  p.texture = TextureParams::from_config(cfg).mode;
+  p.mesh_step = static_cast<int>(cfg.integer("render.mesh_step", 1, 8));
+  p.mouth_stretch = cfg.real("render.mouth_stretch", 1.0, 100.0);
+  const auto colour = [&](const char* key) {
+    const auto [r, g, b] = cfg.rgb(key);
+    return cv::Vec3b(b, g, r);
+  };
+  const cv::Vec3b mouth = colour("render.mouth_colour");
+  p.mouth_colour = {float(mouth[0]), float(mouth[1]), float(mouth[2])};
+  p.background = colour("render.background");
+  p.feather_px = cfg.real("render.feather_px", 0.0, 100.0);
+  p.colour_smoothing = cfg.real("render.colour_smoothing", 0.0, 0.99);
+  return p;
+}
+
+RenderStage::RenderStage(const PersonaModel& puppet, const PersonaModel& driver,
+                         const RenderParams& params)
+    : puppet_(puppet), params_(params), to_driver_(puppet_to_driver(puppet, driver)) {}
+
+namespace {
+
+float triangle_area(const cv::Vec3f& a, const cv::Vec3f& b, const cv::Vec3f& c) {
+  return 0.5f * static_cast<float>(cv::norm((b - a).cross(c - a)));
+}
+
+cv::Vec3f at(const cv::Mat3f& points, cv::Point2f uv) {
+  return points(cvRound(uv.y), cvRound(uv.x));
+}
+
+}  // namespace
+
+FrameFormat RenderStage::configure(const FrameFormat& input) {
+  const CanonicalGrid& grid = puppet_.grid;
+  mesh_ = grid_mesh(puppet_.mean_depth, puppet_.mask, grid, params_.mesh_step);
+  base_ = grid_surface(puppet_.mean_depth, puppet_.mask, grid).points;
+
+  // The mouth region: the outer-lip polygon of the mean fiducials, grown by a fifth of the
+  // mouth's width so the stretched band between the lips is inside it at any opening.
+  const auto& f = puppet_.mean_fiducials;
+  std::vector<cv::Point> lips;
+  for (int i = 48; i <= 59; ++i) lips.emplace_back(cvRound(f[i].x), cvRound(f[i].y));
+  cv::Mat1b mouth(base_.size(), 0);
+  cv::fillPoly(mouth, std::vector<std::vector<cv::Point>>{lips}, 255);
+  const int grow = std::max(1, cvRound(0.2 * cv::norm(f[ibug::kMouthLeft] - f[ibug::kMouthRight])));
+  cv::dilate(mouth, mouth,
+             cv::getStructuringElement(cv::MORPH_ELLIPSE, {2 * grow + 1, 2 * grow + 1}));
+  mouth_triangles_.clear();
+  mouth_quads_.clear();
+  mouth_area_.clear();
+  stretch_.create(base_.rows / params_.mesh_step + 1, base_.cols / params_.mesh_step + 1);
+  for (size_t t = 0; t < mesh_.triangles.size(); ++t) {
+    const cv::Vec3i& tri = mesh_.triangles[t];
+    bool inside = true;
+    for (int k = 0; k < 3; ++k) {
+      const cv::Point2f uv = mesh_.grid_uv[tri[k]];
+      inside = inside && mouth(cvRound(uv.y), cvRound(uv.x));
+    }
+    if (!inside) continue;
+    mouth_triangles_.push_back(static_cast<int>(t));
+    const cv::Point2f a = mesh_.grid_uv[tri[0]], b = mesh_.grid_uv[tri[1]],
+                      c = mesh_.grid_uv[tri[2]];
+    mouth_quads_.emplace_back(cvRound(std::min({a.x, b.x, c.x})) / params_.mesh_step,
+                              cvRound(std::min({a.y, b.y, c.y})) / params_.mesh_step);
+    mouth_area_.push_back(triangle_area(at(base_, mesh_.grid_uv[tri[0]]),
+                                        at(base_, mesh_.grid_uv[tri[1]]),
+                                        at(base_, mesh_.grid_uv[tri[2]])));
+  }
+
+  // The texture buffer: the grid, then two rows of interior colour for interior triangles.
+  texture_.create(base_.rows + 2, base_.cols);
+  texture_.rowRange(base_.rows, base_.rows + 2).setTo(params_.mouth_colour);
+  gain_ = {0, 0, 0};
+  last_.release();
+  FrameFormat out = input;
+  if (params_.mode == OutputMode::side_by_side) out.width *= 2;
+  return out;
+}
+
+void RenderStage::mark_mouth_interior(const cv::Mat3f& deformed) {
+  // Stretch of each mouth triangle, gathered per grid quad and median-filtered: the lips
+  // part over a band of quads, while a lone stretched quad is noise in the deformation.
+  stretch_.setTo(0);
+  for (size_t j = 0; j < mouth_triangles_.size(); ++j) {
+    const cv::Vec3i& tri = triangles_[mouth_triangles_[j]];
+    const float area =
+        triangle_area(at(deformed, mesh_.grid_uv[tri[0]]), at(deformed, mesh_.grid_uv[tri[1]]),
+                      at(deformed, mesh_.grid_uv[tri[2]]));
+    float& q = stretch_(mouth_quads_[j]);
+    q = std::max(q, area / mouth_area_[j]);
+  }
+  cv::medianBlur(stretch_, stretch_median_, 3);
+  const float interior_row = static_cast<float>(base_.rows) + 0.5f;
+  for (size_t j = 0; j < mouth_triangles_.size(); ++j) {
+    if (!(stretch_median_(mouth_quads_[j]) > params_.mouth_stretch)) continue;
+    // Same corners, texture looked up in the interior rows.
+    cv::Vec3i& tri = triangles_[mouth_triangles_[j]];
+    for (int k = 0; k < 3; ++k) {
+      vertices_.push_back(vertices_[tri[k]]);
+      uv_.emplace_back(mesh_.grid_uv[tri[k]].x, interior_row);
+      tri[k] = static_cast<int>(vertices_.size()) - 1;
+    }
+  }
+}
+
+void RenderStage::draw(const FrameRecord& frame, cv::Mat3b& out) {
+  const bool deform = params_.texture == TextureMode::neutral && !frame.puppet_displacement.empty();
+  const cv::Mat3f deformed = deform ? cv::Mat3f(base_ + frame.puppet_displacement) : base_;
+  vertices_.resize(mesh_.vertices.size());
+  uv_ = mesh_.grid_uv;
+  for (size_t i = 0; i < mesh_.vertices.size(); ++i) {
+    const cv::Vec3f& v = at(deformed, mesh_.grid_uv[i]);
+    vertices_[i] = {v[0], v[1], v[2]};
+  }
+  triangles_ = mesh_.triangles;
+  if (deform) mark_mouth_interior(deformed);
+  frame.texture.copyTo(texture_.rowRange(0, base_.rows));
+  raster_.render(vertices_, triangles_, uv_, texture_, compose(to_driver_, *frame.pose),
+                 frame.camera, out.size());
+
+  const cv::Rect r = raster_.bounds() & cv::Rect(0, 0, out.cols, out.rows);
+  if (r.empty()) return;
+  const cv::Mat3f colour = raster_.colour()(r);
+  const cv::Mat1f cov = raster_.coverage()(r);
+  cv::Mat3b dst = out(r);
+  if (params_.mode == OutputMode::face) {
+    for (int y = 0; y < r.height; ++y)
+      for (int x = 0; x < r.width; ++x) {
+        const float a = cov(y, x);
+        if (a <= 0) continue;
+        cv::Vec3b& o = dst(y, x);
+        for (int k = 0; k < 3; ++k)
+          o[k] = cv::saturate_cast<uchar>(a * colour(y, x)[k] + (1 - a) * o[k]);
+      }
+    return;
+  }
+  // Colour match: per-channel gain taking the puppet's mean colour over the fully covered
+  // pixels to the driver's there (its skin under the same light), smoothed over time.
+  cv::Vec3d sum_puppet(0, 0, 0), sum_driver(0, 0, 0);
+  for (int y = 0; y < r.height; ++y)
+    for (int x = 0; x < r.width; ++x)
+      if (cov(y, x) >= 1) {
+        sum_puppet += cv::Vec3d(colour(y, x));
+        sum_driver += cv::Vec3d(dst(y, x));
+      }
+  for (int k = 0; k < 3; ++k) {
+    if (sum_puppet[k] <= 0) continue;
+    const float g = static_cast<float>(std::clamp(sum_driver[k] / sum_puppet[k], 0.5, 2.0));
+    gain_[k] = gain_[k] == 0 ? g
+                             : static_cast<float>(params_.colour_smoothing * gain_[k] +
+                                                  (1 - params_.colour_smoothing) * g);
+  }
+  // Feathered edge: the coverage eroded and blurred, never beyond the coverage itself.
+  cv::Mat1f alpha = cov;
+  const int f = cvRound(params_.feather_px);
+  if (f > 0) {
+    cv::Mat1f soft;
+    cv::erode(cov, soft, cv::getStructuringElement(cv::MORPH_ELLIPSE, {f + 1, f + 1}));
+    cv::GaussianBlur(soft, soft, {2 * f + 1, 2 * f + 1}, f / 2.0);
+    alpha = cv::min(soft, cov);
+  }
+  for (int y = 0; y < r.height; ++y)
+    for (int x = 0; x < r.width; ++x) {
+      const float a = alpha(y, x);
+      if (a <= 0) continue;
+      cv::Vec3b& o = dst(y, x);
+      const cv::Vec3f& c = colour(y, x);
+      for (int k = 0; k < 3; ++k)
+        o[k] = cv::saturate_cast<uchar>(a * gain_[k] * c[k] + (1 - a) * o[k]);
+    }
+}
+
+void RenderStage::process(FrameRecord& frame) {
+  const cv::Mat3b driver = frame.image;
+  const bool face = frame.pose && !frame.texture.empty();
+  cv::Mat3b panel;
+  if (face) {
+    panel = params_.mode == OutputMode::face ? cv::Mat3b(driver.size(), params_.background)
+                                             : driver.clone();
+    draw(frame, panel);
+    last_ = panel;
+  } else if (params_.no_face == NoFacePolicy::hold && !last_.empty() &&
+             last_.size() == driver.size()) {
+    panel = last_.clone();
+  } else if (params_.no_face == NoFacePolicy::blank) {
+    panel = cv::Mat3b::zeros(driver.size());
+  } else {
+    panel = driver.clone();
+  }
+  if (params_.mode != OutputMode::side_by_side) {
+    frame.image = panel;
+    return;
+  }
+  cv::Mat3b both(driver.rows, 2 * driver.cols);
+  driver.copyTo(both.colRange(0, driver.cols));
+  panel.copyTo(both.colRange(driver.cols, 2 * driver.cols));
+  frame.image = both;
+}
+
+}  // namespace persona

@@ -1,0 +1,68 @@
+// render: the textured puppet in the output frame (DESIGN §4.7). The puppet's mesh, deformed
+// by the transfer (neutral texture) or rigid (expression texture, which carries the
+// expression itself), is rasterized with the frame's texture under the driver's pose and
+// camera. The mouth interior: triangles between the lips that the deformation stretches
+// open are drawn in the interior colour, so an opening mouth never smears lip texture.
+// Output modes: `face` — the puppet on a plain background; `composite` — the puppet's face
+// colour-matched to the driver's and blended in with feathered edges; `side-by-side` —
+// driver | composite. Frames without a face follow the no-face policy.
+#pragma once
+
+#include "face/grid_mesh.hpp"
+#include "filters/mesh_render.hpp"
+#include "filters/stage.hpp"
+#include "model/persona_model.hpp"
+#include "render/rasterizer.hpp"
+#include "texture/expression_texture.hpp"
+
+namespace persona {
+
+enum class OutputMode { face, composite, side_by_side };
+
+struct RenderParams {
+  OutputMode mode = OutputMode::composite;
+  NoFacePolicy no_face = NoFacePolicy::hold;
+  TextureMode texture = TextureMode::neutral;
+  int mesh_step = 2;                    ///< grid pixels between mesh vertices
+  double mouth_stretch = 2.5;           ///< area ratio above which a mouth triangle is interior
+  cv::Vec3f mouth_colour{35, 30, 55};   ///< BGR of the mouth interior
+  cv::Vec3b background{128, 128, 128};  ///< `face` mode
+  double feather_px = 6;                ///< width of the composite's soft edge, output pixels
+  double colour_smoothing = 0.8;        ///< share of the previous frame's colour gains kept
+
+  /// [render] and [run] no_face; `mode` is "face", "composite" or "side-by-side".
+  static RenderParams from_config(const Config& cfg, const std::string& mode);
+};
+
+class RenderStage : public Stage {
+ public:
+  RenderStage(const PersonaModel& puppet, const PersonaModel& driver, const RenderParams& params);
+  std::string name() const override { return "render"; }
+  bool serial() const override { return true; }  // one rasterizer; colour gains and "hold"
+  FrameFormat configure(const FrameFormat& input) override;
+  void process(FrameRecord& frame) override;
+
+ private:
+  /// The puppet drawn into `out` (a copy of the driver frame, or the background).
+  void draw(const FrameRecord& frame, cv::Mat3b& out);
+  void mark_mouth_interior(const cv::Mat3f& deformed);
+
+  const PersonaModel& puppet_;
+  RenderParams params_;
+  GridMesh mesh_;
+  cv::Mat3f base_;  // the puppet's mean mesh as grid points (cm)
+  Pose to_driver_;
+  std::vector<int> mouth_triangles_;    // triangles of the mouth region
+  std::vector<cv::Point> mouth_quads_;  // the grid quad of each (column, row in quads)
+  std::vector<float> mouth_area_;       // their area on the mean mesh (cm^2)
+  cv::Mat1f stretch_, stretch_median_;  // per quad: area / rest area
+  std::vector<cv::Point3f> vertices_;
+  std::vector<cv::Point2f> uv_;
+  std::vector<cv::Vec3i> triangles_;
+  cv::Mat3f texture_;        // the frame's texture over the grid, plus a row of interior colour
+  cv::Vec3f gain_{0, 0, 0};  // colour match, per channel (0: not yet measured)
+  Rasterizer raster_;
+  cv::Mat3b last_;  // the last output, for "hold"
+};
+
+}  // namespace persona

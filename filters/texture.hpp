@@ -1,0 +1,25 @@
+// texture: the puppet's expression-dependent texture for each frame (DESIGN §4.6; paper §5,
+// eq. 2-3; src/texture/expression_texture.hpp). The target expression is the puppet's mean
+// fiducials moved as the driver's moved from its mean. Serial: the weights are smoothed
+// over time. Frames without the driver's fiducials get no texture and reset the smoothing.
+#pragma once
+
+#include "filters/stage.hpp"
+#include "texture/expression_texture.hpp"
+
+namespace persona {
+
+class TextureStage : public Stage {
+ public:
+  TextureStage(const PersonaModel& puppet, const PersonaModel& driver, const TextureParams& params);
+  std::string name() const override { return "texture"; }
+  bool serial() const override { return true; }
+  FrameFormat configure(const FrameFormat& input) override;
+  void process(FrameRecord& frame) override;
+
+ private:
+  ExpressionTexture texture_;
+  std::vector<cv::Point2f> puppet_mean_, driver_mean_;  // the 49 fiducials of each model
+};
+
+}  // namespace persona

@@ -1,0 +1,247 @@
+#include "texture/expression_texture.hpp"
+
+#include <algorithm>
+#include <cassert>
+#include <cmath>
+#include <numeric>
+#include <stdexcept>
+#include <string>
+
+#include <opencv2/imgproc.hpp>
+
+#include "face/landmarks.hpp"
+#include "math/tps.hpp"
+
+namespace persona {
+
+TextureParams TextureParams::from_config(const Config& cfg) {
+  TextureParams p;
+  p.levels = static_cast<int>(cfg.integer("texture.levels", 1, 8));
+  p.weights.alpha = cfg.real("texture.alpha", 0.0, 10.0);
+  p.weights.beta = cfg.real("texture.beta", 0.0, 100.0);
+  p.weights.tau = cfg.real("texture.tau", 0.0, 1e6);
+  p.weights.sigma = cfg.real("texture.sigma", 1e-3, 1e3);
+  p.top_k = static_cast<int>(cfg.integer("texture.top_k", 1, 100000));
+  p.smoothing = cfg.real("texture.weight_smoothing", 0.0, 0.99);
+  p.mode = cfg.choice("texture.mode", {"neutral", "expression"}) == "expression"
+               ? TextureMode::expression
+               : TextureMode::neutral;
+  p.tps_lambda = cfg.real("tps.lambda", 0.0, 1e6);
+  p.visibility_erode_px = static_cast<int>(cfg.integer("texture.visibility_erode_px", 0, 50));
+  return p;
+}
+
+std::vector<cv::Point2f> target_fiducials(const std::vector<cv::Point2f>& puppet_mean,
+                                          const std::vector<cv::Point2f>& driver_now,
+                                          const std::vector<cv::Point2f>& driver_mean) {
+  assert(puppet_mean.size() == driver_now.size() && driver_now.size() == driver_mean.size());
+  std::vector<cv::Point2f> t(puppet_mean.size());
+  for (size_t k = 0; k < t.size(); ++k) t[k] = puppet_mean[k] + (driver_now[k] - driver_mean[k]);
+  return t;
+}
+
+namespace {
+
+std::vector<cv::Point2f> fiducials49(const std::vector<cv::Point2f>& all68) {
+  std::vector<cv::Point2f> f;
+  for (int i : kFiducialIndices) f.push_back(all68[i]);
+  return f;
+}
+
+// The visibility of a photo at each pyramid level: its Gaussian pyramid (0-1), so a band
+// sees the mask at the resolution the band has. The rim of what the photo saw is eroded
+// first: there the face was seen at a grazing angle and its warp smears the texture.
+std::vector<cv::Mat1f> visibility_pyramid(const cv::Mat1b& visible, int levels, int erode_px) {
+  std::vector<cv::Mat1f> v(levels);
+  cv::Mat1b eroded = visible;
+  if (erode_px > 0)
+    cv::erode(visible, eroded,
+              cv::getStructuringElement(cv::MORPH_ELLIPSE, {2 * erode_px + 1, 2 * erode_px + 1}),
+              {-1, -1}, 1, cv::BORDER_REPLICATE);
+  cv::Mat1f g;
+  eroded.convertTo(g, CV_32F, 1.0 / 255);
+  for (int l = levels - 1; l >= 0; --l) {
+    v[l] = g;
+    if (l > 0) cv::pyrDown(g, g);
+  }
+  return v;
+}
+
+}  // namespace
+
+ExpressionTexture::ExpressionTexture(const PersonaModel& model, const TextureParams& params)
+    : model_(model), params_(params) {
+  const size_t n = model.photos.size();
+  if (n == 0) throw std::runtime_error("texture: the model holds no photos");
+  if (params.levels < 1) throw std::invalid_argument("texture: levels must be >= 1");
+  if (params.top_k < 1) throw std::invalid_argument("texture: top_k must be >= 1");
+  const int L = params.levels;
+  mean49_ = fiducials49(model.mean_fiducials);
+  for (const AlignedPhoto& p : model.photos) photo49_.push_back(fiducials49(p.fiducials));
+
+  bands_.resize(n);
+  std::vector<std::vector<cv::Mat>> pyramids(n);
+  std::vector<std::vector<cv::Mat1f>> vis(n);
+  cv::parallel_for_(cv::Range(0, int(n)), [&](const cv::Range& r) {
+    for (int i = r.start; i < r.end; ++i) {
+      cv::Mat3f photo;
+      model.photos[i].texture.convertTo(photo, CV_32F);
+      // One bank per photo: its pyramid and detail responses (texture/pyramid).
+      const BlendBank one = make_blend_bank({photo}, L);
+      pyramids[i] = one.pyramids[0];
+      vis[i] = visibility_pyramid(model.photos[i].visible, L, params.visibility_erode_px);
+      bands_[i].resize(L);
+      for (int l = 1; l < L; ++l) {
+        Band& b = bands_[i][l];
+        if (params.weights.alpha == 1)
+          b.response = one.responses[0][l].clone();
+        else
+          cv::pow(one.responses[0][l], params.weights.alpha, b.response);
+        b.response = b.response.mul(vis[i][l]);
+        cv::Mat3f r3;
+        cv::merge(std::vector<cv::Mat>(3, b.response), r3);
+        b.weighted = r3.mul(pyramids[i][l]);
+      }
+    }
+  });
+
+  // Sums over the collection: the uniform term of every level, the level-0 average and the
+  // visibility-weighted mean band (used where no photo has any weight).
+  uniform_response_.resize(L);
+  uniform_weighted_.resize(L);
+  average_band_.resize(L);
+  blended_.resize(L);
+  for (int l = 0; l < L; ++l) {
+    const cv::Size size = pyramids[0][l].size();
+    cv::Mat1f vsum(size, 0.f);
+    cv::Mat3f band_sum(size, cv::Vec3f(0, 0, 0)), plain(size, cv::Vec3f(0, 0, 0));
+    for (size_t i = 0; i < n; ++i) {
+      cv::Mat3f v3;
+      cv::merge(std::vector<cv::Mat>(3, vis[i][l]), v3);
+      band_sum += v3.mul(pyramids[i][l]);
+      plain += pyramids[i][l];
+      vsum += vis[i][l];
+    }
+    cv::Mat3f avg(size);
+    for (int y = 0; y < size.height; ++y)
+      for (int x = 0; x < size.width; ++x)
+        avg(y, x) = vsum(y, x) > 1e-3f ? band_sum(y, x) / vsum(y, x) : plain(y, x) / float(n);
+    average_band_[l] = avg;
+    if (l == 0) continue;
+    uniform_response_[l] = cv::Mat1f(size, 0.f);
+    uniform_weighted_[l] = cv::Mat3f(size, cv::Vec3f(0, 0, 0));
+    for (size_t i = 0; i < n; ++i) {
+      uniform_response_[l] += bands_[i][l].response;
+      uniform_weighted_[l] += bands_[i][l].weighted;
+    }
+  }
+  // Level 0: l^-beta is infinite, the uniform term alone: the (visible) average.
+  blended_[0] = average_band_[0];
+  scale_.assign(L, 1.0);
+}
+
+void ExpressionTexture::blend_level(int l, const std::vector<double>& k, cv::Mat3f& out) const {
+  // num = u S_w + sum_top s_i R_i band_i, den = u S_R + sum_top s_i R_i, all scaled by
+  // scale_[l] so the largest coefficient is 1 (similarities can be 1e-30: keep floats sane).
+  const double u = params_.weights.tau * std::pow(double(l), -params_.weights.beta);
+  const float c = static_cast<float>(scale_[l]);
+  const cv::Size size = uniform_response_[l].size();
+  cv::Mat3f num = uniform_weighted_[l] * double(c * u);
+  cv::Mat1f den = uniform_response_[l] * double(c * u);
+  for (size_t j = 0; j < top_.size(); ++j) {
+    const float kj = static_cast<float>(c * k[j]);
+    if (kj == 0) continue;
+    const Band& b = bands_[top_[j]][l];
+    const int count = size.area();
+    const float* r = b.response.ptr<float>();
+    const float* w = b.weighted.ptr<float>();
+    float* d = den.ptr<float>();
+    float* nu = num.ptr<float>();
+    for (int p = 0; p < count; ++p) d[p] += kj * r[p];
+    for (int p = 0; p < 3 * count; ++p) nu[p] += kj * w[p];
+  }
+  out.create(size);
+  for (int y = 0; y < size.height; ++y) {
+    const float* d = den.ptr<float>(y);
+    const cv::Vec3f* nu = num.ptr<cv::Vec3f>(y);
+    const cv::Vec3f* a = average_band_[l].ptr<cv::Vec3f>(y);
+    cv::Vec3f* o = out.ptr<cv::Vec3f>(y);
+    for (int x = 0; x < size.width; ++x) o[x] = d[x] > 1e-30f ? nu[x] / d[x] : a[x];
+  }
+}
+
+const cv::Mat3f& ExpressionTexture::synthesize(const std::vector<cv::Point2f>& target49) {
+  if (target49.size() != mean49_.size())
+    throw std::invalid_argument("texture: " + std::to_string(target49.size()) +
+                                " target fiducials, expected " + std::to_string(mean49_.size()));
+  const size_t n = bands_.size();
+  const std::vector<double> s = expression_similarity(photo49_, target49, params_.weights.sigma);
+  // Temporal smoothing of the weights (paper §7): the similarity is their only
+  // frame-dependent factor.
+  if (smoothed_.size() != n) {
+    smoothed_ = s;
+  } else {
+    for (size_t i = 0; i < n; ++i)
+      smoothed_[i] = params_.smoothing * smoothed_[i] + (1 - params_.smoothing) * s[i];
+  }
+  const size_t K = std::min<size_t>(params_.top_k, n);
+  top_.resize(n);
+  std::iota(top_.begin(), top_.end(), 0);
+  std::partial_sort(top_.begin(), top_.begin() + K, top_.end(),
+                    [&](int a, int b) { return smoothed_[a] > smoothed_[b]; });
+  top_.resize(K);
+  std::vector<double> k(K);
+  for (size_t j = 0; j < K; ++j) k[j] = smoothed_[top_[j]];
+
+  const int L = params_.levels;
+  for (int l = 1; l < L; ++l) {
+    const double u = params_.weights.tau * std::pow(double(l), -params_.weights.beta);
+    const double top = std::max(u, k.empty() ? 0.0 : k[0]);
+    scale_[l] = top > 0 ? 1 / top : 1;
+    cv::Mat3f out;
+    blend_level(l, k, out);
+    blended_[l] = out;
+  }
+  cv::Mat3f collapsed = collapse_pyramid(blended_);
+  if (params_.mode == TextureMode::neutral) {
+    texture_ = collapsed;
+    return texture_;
+  }
+  // Expression mode: E(y) = T(psi(y)) with psi the smooth TPS taking the target fiducials
+  // to the mean ones: the blend, which lives on the mean shape, moved to the target.
+  const cv::Mat2f map =
+      ThinPlateSpline(target49, mean49_, params_.tps_lambda).map(collapsed.size());
+  cv::remap(collapsed, warped_, map, cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+  return warped_;
+}
+
+cv::Mat1f ExpressionTexture::weight(int photo, int level) const {
+  assert(photo >= 0 && photo < photos() && level >= 0 && level < params_.levels);
+  const cv::Size size = average_band_[level].size();
+  if (level == 0) {
+    // Uniform over the photos that saw each pixel.
+    cv::Mat1f sum(size, 0.f), mine;
+    for (int i = 0; i < photos(); ++i) {
+      const auto v = visibility_pyramid(model_.photos[i].visible, params_.levels,
+                                        params_.visibility_erode_px)[0];
+      sum += v;
+      if (i == photo) mine = v;
+    }
+    cv::Mat1f w;
+    cv::divide(mine, cv::max(sum, 1e-6f), w);
+    return w;
+  }
+  const double u = params_.weights.tau * std::pow(double(level), -params_.weights.beta);
+  const float c = static_cast<float>(scale_[level]);
+  cv::Mat1f den = uniform_response_[level] * double(c * u);
+  double mine = u;
+  for (size_t j = 0; j < top_.size(); ++j) {
+    den += bands_[top_[j]][level].response * double(c * smoothed_[top_[j]]);
+    if (top_[j] == photo) mine += smoothed_[photo];
+  }
+  cv::Mat1f w = bands_[photo][level].response * double(c * mine);
+  cv::divide(w, cv::max(den, 1e-30f), w);
+  return w;
+}
+
+}  // namespace persona

@@ -1,0 +1,88 @@
+// The puppet's expression-dependent texture, frame by frame (paper §5, eq. 2-3; DESIGN
+// §4.6). Everything that does not depend on the frame is computed once per model: each
+// photo's Laplacian pyramid, its detail response L^i and visibility, and the uniform part of
+// eq. 3 summed over the whole collection. Per frame only the expression term remains, and it
+// is summed over the K photos most similar to the target expression: the weights of eq. 3
+// are then exact for those K and for the uniform term of every photo, and drop only the
+// expression term of the photos whose similarity is smallest.
+#pragma once
+
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "config/config.hpp"
+#include "model/persona_model.hpp"
+#include "texture/pyramid.hpp"
+
+namespace persona {
+
+enum class TextureMode {
+  neutral,    ///< photos stay on the mean shape; the mesh carries the geometry (puppetry)
+  expression  ///< the blend is also warped to the target fiducials (paper fig. 5)
+};
+
+struct TextureParams {
+  int levels = 5;                  ///< Laplacian pyramid levels p
+  ExpressionWeightParams weights;  ///< alpha, beta, tau, sigma of eq. 3
+  int top_k = 8;                   ///< photos whose expression term is summed per frame
+  double smoothing = 0.6;          ///< share of the previous frame's similarities kept
+  TextureMode mode = TextureMode::neutral;
+  double tps_lambda = 10;       ///< eq. 1 smoothing of the expression mode's warp
+  int visibility_erode_px = 4;  ///< grid px of each photo's visible rim left out
+
+  static TextureParams from_config(const Config& cfg);
+};
+
+/// F^T = F̄_P + (F_D - F̄_D): the puppet's mean fiducials moved as the driver's moved from
+/// its own mean (all on the canonical grid, same indices).
+std::vector<cv::Point2f> target_fiducials(const std::vector<cv::Point2f>& puppet_mean,
+                                          const std::vector<cv::Point2f>& driver_now,
+                                          const std::vector<cv::Point2f>& driver_mean);
+
+class ExpressionTexture {
+ public:
+  /// Precomputes the bank of `model`'s photos. Throws std::runtime_error for a model without
+  /// photos and std::invalid_argument for parameters out of range.
+  ExpressionTexture(const PersonaModel& model, const TextureParams& params);
+
+  /// The texture for a target expression given as the 49 fiducials (kFiducialIndices order)
+  /// on the grid: BGR, 0-255, the grid's size. Similarities are smoothed over the calls
+  /// since the last reset(); the result is valid until the next call.
+  const cv::Mat3f& synthesize(const std::vector<cv::Point2f>& target49);
+
+  /// Forget the temporal state (the next frame is not smoothed towards the last one).
+  void reset() { smoothed_.clear(); }
+
+  /// The similarities the last synthesize() used (after smoothing), one per photo.
+  const std::vector<double>& similarity() const { return smoothed_; }
+  /// The photos whose expression term the last synthesize() summed, most similar first.
+  const std::vector<int>& contributors() const { return top_; }
+  /// The eq. 3 weights of photo i at `level` for the last synthesize(), normalised over the
+  /// photos (with K = all photos these are exactly eq. 3's, times visibility).
+  cv::Mat1f weight(int photo, int level) const;
+  int photos() const { return static_cast<int>(bands_.size()); }
+
+ private:
+  struct Band {
+    cv::Mat1f response;  // R = L^alpha x visibility
+    cv::Mat3f weighted;  // R x band
+  };
+  void blend_level(int level, const std::vector<double>& k, cv::Mat3f& out) const;
+
+  const PersonaModel& model_;
+  TextureParams params_;
+  std::vector<std::vector<Band>> bands_;     // [photo][level], level 0 unused
+  std::vector<cv::Mat1f> uniform_response_;  // [level]: sum over the photos of R
+  std::vector<cv::Mat3f> uniform_weighted_;  // [level]: sum over the photos of R x band
+  std::vector<cv::Mat3f> average_band_;      // [level]: visibility-weighted mean band
+  std::vector<cv::Point2f> mean49_;
+  std::vector<std::vector<cv::Point2f>> photo49_;  // F^i
+  std::vector<double> smoothed_;
+  std::vector<int> top_;
+  std::vector<double> scale_;  // per level, the factor the last call's weights were scaled by
+  std::vector<cv::Mat> blended_;
+  cv::Mat3f texture_, warped_;
+};
+
+}  // namespace persona
