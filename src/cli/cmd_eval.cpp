@@ -312,6 +312,17 @@ void evaluate(EvalOptions o) {
   const long class_stride = std::max<long>(1, expected / driver_class_frames);
 
   const cv::Mat1b& mask = S.shape.mask;
+  // Each face is observed against its own person's shape when it is known: with one shape
+  // for everyone a difference of proportions reads as pose (the AOC clip driving the Obama
+  // model reads as 6.5 degrees of pitch against the template, 1 degree against the models).
+  // The output and the reference show the puppet; the driver shows the driver.
+  const auto own_shape = [&](const PersonaModel& m) {
+    return frontalization_shape(FaceShape{m.mean_depth, m.mask}, m.mean_fiducials, S.grid);
+  };
+  const FrontalizationShape puppet_shape = own_shape(puppet);
+  const FrontalizationShape driver_shape = driver_model ? own_shape(*driver_model) : S.frontal;
+  const std::array<const FrontalizationShape*, 3> shapes = {&driver_shape, &puppet_shape,
+                                                            &puppet_shape};
 
   tbb::enumerable_thread_specific<FaceDetector> detectors([&] { return S.detector.clone(); });
   std::vector<eval::FrameRecord> records;
@@ -341,7 +352,7 @@ void evaluate(EvalOptions o) {
       const cv::Mat3b& img = chunk[k / 3][k % 3];
       if (!img.empty())
         obs[k / 3][k % 3] =
-            eval::observe_frame(detectors.local(), img, S.frontal, S.grid, S.fparams);
+            eval::observe_frame(detectors.local(), img, *shapes[k % 3], S.grid, S.fparams);
     });
     for (size_t c = 0; c < chunk.size(); ++c) {
       const auto& [d, out, ref] = chunk[c];
