@@ -223,7 +223,8 @@ PersonaModel read_model(const std::filesystem::path& path) {
   } catch (const std::exception&) {
     throw std::runtime_error(name + ": corrupt model (unreadable header)");
   }
-  if (raw_size > (std::uint64_t{1} << 34))
+  // deflate expands at most 1032:1: a larger claim is damage, not something to allocate for.
+  if (raw_size > (std::uint64_t{1} << 34) || raw_size / 1032 > packed_size)
     throw std::runtime_error(name + ": corrupt model (payload size)");
   std::string raw(raw_size, '\0');
   uLongf got = raw_size;

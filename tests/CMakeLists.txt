@@ -57,3 +57,9 @@ add_dependencies(test_v4l2 persona)
 add_test(NAME v4l2_guest
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/v4l2/run_in_guest.sh ${CMAKE_SOURCE_DIR} $<TARGET_FILE:test_v4l2>)
 set_tests_properties(v4l2_guest PROPERTIES LABELS v4l2 SKIP_RETURN_CODE 77 TIMEOUT 900)
+
+# Fuzz targets and their corpus replay, the soak run of the live puppet graph, the small
+# ThreadSanitizer build (issue 7).
+add_subdirectory(fuzz)
+add_subdirectory(soak)
+add_subdirectory(sanitizers)

@@ -1,0 +1,25 @@
+# Fuzzing (issue 7). The body of each target (fuzz_inputs.cpp) is shared by two programs:
+#  - test_fuzz_corpus (every build, in ctest): replays the seed corpus and every crash the
+#    fuzzers found (regressions/) through the same code, so a fixed crash stays fixed;
+#  - fuzz_<target> (libFuzzer, only in a clang build whose PERSONA_SANITIZE names
+#    fuzzer-no-link, e.g. address,undefined,fuzzer-no-link; run by .ci/fuzz).
+add_library(persona_fuzz_inputs STATIC fuzz_inputs.cpp)
+target_link_libraries(persona_fuzz_inputs PUBLIC persona_io PRIVATE persona_warnings)
+
+add_executable(test_fuzz_corpus test_fuzz_corpus.cpp)
+target_link_libraries(test_fuzz_corpus PRIVATE persona_fuzz_inputs Catch2::Catch2WithMain
+                                               persona_warnings)
+target_compile_definitions(test_fuzz_corpus PRIVATE
+  PERSONA_FUZZ_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
+catch_discover_tests(test_fuzz_corpus)
+
+if(PERSONA_SANITIZE MATCHES "fuzzer")
+  foreach(target model_file config media)
+    add_executable(fuzz_${target} fuzz_${target}.cpp)
+    target_link_libraries(fuzz_${target} PRIVATE persona_fuzz_inputs persona_warnings)
+    target_link_options(fuzz_${target} PRIVATE -fsanitize=fuzzer)
+  endforeach()
+  # Writes the tiny valid model of corpus/model_file/ (see make_seed_model.cpp).
+  add_executable(fuzz_make_seed_model make_seed_model.cpp)
+  target_link_libraries(fuzz_make_seed_model PRIVATE persona_io persona_warnings)
+endif()
