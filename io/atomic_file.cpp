@@ -38,6 +38,11 @@ void release(const std::string& p) {
 }  // namespace
 
 AtomicFile::AtomicFile(const std::filesystem::path& path) : path_(path) {
+  // A rename would replace a device or a named pipe with a regular file.
+  std::error_code ec;
+  const auto status = std::filesystem::status(path, ec);
+  if (std::filesystem::exists(status) && !std::filesystem::is_regular_file(status))
+    throw std::runtime_error(path.string() + ": not a regular file; cannot write here");
   const auto dir = path.has_parent_path() ? path.parent_path() : std::filesystem::path(".");
   // Appended piecewise: "." + std::string trips a false -Wrestrict in g++ 12 at -O3.
   std::string name(1, '.');

@@ -8,8 +8,9 @@ namespace persona::io {
 
 class AtomicFile {
  public:
-  /// Reserves `.NAME.tmp-PID` beside `path`. Throws std::runtime_error naming the folder if
-  /// it cannot be created there (an unwritable output fails before any work).
+  /// Reserves `.NAME.tmp-PID` beside `path`. Throws std::runtime_error naming the path if
+  /// it cannot be created there (an unwritable output fails before any work) or if `path`
+  /// exists and is not a regular file (a device, a named pipe).
   explicit AtomicFile(const std::filesystem::path& path);
   ~AtomicFile();
   AtomicFile(const AtomicFile&) = delete;

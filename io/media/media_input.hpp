@@ -25,9 +25,10 @@ struct DecodedFrame {
 
 class MediaInput {
  public:
-  /// See Demuxer for `url` and `stop`; `decoder_threads` = 0 lets libavcodec choose.
+  /// See Demuxer for `url`, `stop` and `timeout_s`; `decoder_threads` = 0 lets libavcodec
+  /// choose.
   explicit MediaInput(const std::string& url, int decoder_threads = 0,
-                      std::function<bool()> stop = {});
+                      std::function<bool()> stop = {}, double timeout_s = 0);
 
   const std::string& url() const { return demuxer_.url(); }
   const VideoInfo& info() const { return info_; }
@@ -39,7 +40,8 @@ class MediaInput {
   void on_audio(std::function<void(const AVPacket&)> handler) { on_audio_ = std::move(handler); }
 
   /// The next video frame; false at the end of the input (a truncated file just ends).
-  /// Throws on a read or decode error, naming the URL.
+  /// Frames are all of info()'s size: a stream whose frame size changes is scaled to its
+  /// first (a note on stderr, once). Throws on a read or decode error, naming the URL.
   bool read(DecodedFrame& frame);
   /// True once read() ended at damage (a file cut short) rather than at a proper end.
   bool truncated() const { return demuxer_.truncated(); }
@@ -55,8 +57,11 @@ class MediaInput {
   PacketPtr packet_ = make_packet();
   FramePtr frame_ = make_frame();
   bool drained_ = false;
+  bool size_change_noted_ = false;
+  std::int64_t frames_ = 0;  // frames read so far
   std::int64_t last_pts_ = AV_NOPTS_VALUE;
-  std::int64_t frame_ticks_;  // one nominal frame in stream ticks, for missing pts
+  std::int64_t pts_offset_ = 0;  // added to the stream's pts after its timeline restarted
+  std::int64_t frame_ticks_;     // one nominal frame in stream ticks, for missing pts
 };
 
 }  // namespace persona::io

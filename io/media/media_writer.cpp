@@ -1,6 +1,7 @@
 #include "io/media/media_writer.hpp"
 
 #include <cstdio>
+#include <filesystem>
 #include <mutex>
 #include <optional>
 #include <stdexcept>
@@ -16,9 +17,14 @@ extern "C" {
 namespace persona::io {
 namespace {
 
-// A plain path gets a temporary name and a rename; pipes and URLs are written directly.
+// A plain path gets a temporary name and a rename; pipes, URLs and existing files that are
+// not regular (a device such as /dev/full, a named pipe) are written directly.
 bool is_plain_file(const std::string& url) {
-  return url != "-" && url.find("://") == std::string::npos && url.rfind("pipe:", 0) != 0;
+  if (url == "-" || url.find("://") != std::string::npos || url.rfind("pipe:", 0) == 0)
+    return false;
+  std::error_code ec;
+  const auto status = std::filesystem::status(url, ec);
+  return !std::filesystem::exists(status) || std::filesystem::is_regular_file(status);
 }
 
 const AVOutputFormat* choose_format(const std::string& url, const std::string& format) {
@@ -126,7 +132,7 @@ MediaWriter::MediaWriter(const std::string& url, const std::string& format,
                          const std::vector<const AVStream*>& audio)
     : impl_(std::make_unique<Impl>()) {
   Impl& m = *impl_;
-  m.url = url;
+  m.url = url == "-" ? "stdout" : url;  // the name in messages
   if (is_plain_file(url)) m.file.emplace(url);
   const std::string write_path = m.file ? m.file->temp_path().string() : url;
   const AVOutputFormat* ofmt = choose_format(url, format);

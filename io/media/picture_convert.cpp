@@ -22,6 +22,22 @@ void set_colorspace(SwsContext* sws, AVColorSpace space, bool yuv_full_range, bo
     sws_setColorspaceDetails(sws, coeffs, 1, coeffs, yuv_range, 0, 1 << 16, 1 << 16);
 }
 
+// swscale's vector code may store a few bytes past the end of the last row it writes (a
+// width whose rows are not a multiple of its vector size): BGR images get spare bytes
+// beyond their last row, outside the image's view.
+constexpr std::size_t kRowSlack = 64;
+
+bool has_slack(const cv::Mat& m, cv::Size size) {
+  return m.type() == CV_8UC3 && m.size() == size && m.isContinuous() && m.u &&
+         m.data + m.total() * m.elemSize() + kRowSlack <= m.u->origdata + m.u->size;
+}
+
+void create_with_slack(cv::Mat& m, cv::Size size) {
+  if (has_slack(m, size)) return;
+  const int spare_rows = 1 + static_cast<int>(kRowSlack) / (3 * size.width);
+  m = cv::Mat(size.height + spare_rows, size.width, CV_8UC3).rowRange(0, size.height);
+}
+
 bool full_range(AVPixelFormat f, AVColorRange r) {
   return r == AVCOL_RANGE_JPEG || f == AV_PIX_FMT_YUVJ420P || f == AV_PIX_FMT_YUVJ422P ||
          f == AV_PIX_FMT_YUVJ444P;
@@ -29,14 +45,16 @@ bool full_range(AVPixelFormat f, AVColorRange r) {
 
 }  // namespace
 
-BgrFromFrame::BgrFromFrame(int rotation_deg) : rotation_deg_(rotation_deg) {
+BgrFromFrame::BgrFromFrame(int rotation_deg, cv::Size coded_size)
+    : rotation_deg_(rotation_deg), coded_size_(coded_size) {
   assert(rotation_deg % 90 == 0 && rotation_deg >= 0 && rotation_deg < 360);
 }
 
 void BgrFromFrame::convert(const AVFrame& frame, cv::Mat& bgr) {
+  const cv::Size size = coded_size_.empty() ? cv::Size(frame.width, frame.height) : coded_size_;
   if (!sws_ || frame.width != width_ || frame.height != height_ || frame.format != format_) {
     const auto format = static_cast<AVPixelFormat>(frame.format);
-    sws_.reset(sws_getContext(frame.width, frame.height, format, frame.width, frame.height,
+    sws_.reset(sws_getContext(frame.width, frame.height, format, size.width, size.height,
                               AV_PIX_FMT_BGR24, kSwsFlags, nullptr, nullptr, nullptr));
     if (!sws_)
       throw std::runtime_error(std::string("cannot convert pixel format ") +
@@ -47,7 +65,7 @@ void BgrFromFrame::convert(const AVFrame& frame, cv::Mat& bgr) {
     format_ = frame.format;
   }
   cv::Mat& target = rotation_deg_ == 0 ? bgr : unrotated_;
-  target.create(frame.height, frame.width, CV_8UC3);
+  create_with_slack(target, size);
   uint8_t* dst[4] = {target.data, nullptr, nullptr, nullptr};
   int dst_stride[4] = {static_cast<int>(target.step), 0, 0, 0};
   sws_scale(sws_.get(), frame.data, frame.linesize, 0, frame.height, dst, dst_stride);

@@ -9,13 +9,16 @@
 namespace persona::io {
 
 /// libav frame -> BGR8 image, turned upright by `rotation_deg` (clockwise: 0, 90, 180, 270).
+/// `coded_size`, when given, is the size every frame is scaled to before the turn (a stream
+/// whose frames change size mid-way keeps its first); empty: each frame keeps its own.
 class BgrFromFrame {
  public:
-  explicit BgrFromFrame(int rotation_deg = 0);
+  explicit BgrFromFrame(int rotation_deg = 0, cv::Size coded_size = {});
   void convert(const AVFrame& frame, cv::Mat& bgr);
 
  private:
   int rotation_deg_;
+  cv::Size coded_size_;
   SwsPtr sws_;
   int width_ = 0, height_ = 0, format_ = -1;
   cv::Mat unrotated_;

@@ -26,6 +26,9 @@ const std::atomic<bool>& install_interrupt_handler() {
   sigemptyset(&sa.sa_mask);
   sigaction(SIGINT, &sa, nullptr);
   sigaction(SIGTERM, &sa, nullptr);
+  // A reader that closed our stdout (`persona run -o - | head`) makes writes fail with EPIPE,
+  // which ends the run with an error like any failed write, instead of killing it unfinished.
+  std::signal(SIGPIPE, SIG_IGN);
   return g_stop;
 }
 

@@ -12,7 +12,8 @@ struct Interrupted : std::runtime_error {
   Interrupted() : std::runtime_error("interrupted; nothing written") {}
 };
 
-/// Installs the handlers (idempotent) and returns the flag the first signal sets.
+/// Installs the handlers (idempotent) and returns the flag the first signal sets. SIGPIPE
+/// is ignored: a write to a closed pipe fails with EPIPE instead.
 const std::atomic<bool>& install_interrupt_handler();
 
 }  // namespace persona::cli

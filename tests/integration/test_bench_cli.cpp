@@ -9,7 +9,7 @@
 #include <unistd.h>
 #include <nlohmann/json.hpp>
 
-#include "run_command.hpp"
+#include "tests/support/command.hpp"
 
 using namespace persona::test;
 namespace fs = std::filesystem;

@@ -13,7 +13,7 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 
-#include "run_command.hpp"
+#include "tests/support/command.hpp"
 
 using namespace persona::test;
 using Catch::Matchers::Contains;

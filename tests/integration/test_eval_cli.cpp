@@ -10,7 +10,7 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 
-#include "run_command.hpp"
+#include "tests/support/command.hpp"
 
 using namespace persona::test;
 using Catch::Matchers::Contains;

@@ -15,7 +15,7 @@
 #include "eval/observe.hpp"
 #include "io/media/video_reader.hpp"
 #include "io/model_file.hpp"
-#include "run_command.hpp"
+#include "tests/support/command.hpp"
 
 using namespace persona;
 namespace fs = std::filesystem;

@@ -9,7 +9,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "io/media/video_reader.hpp"
-#include "run_command.hpp"
+#include "tests/support/command.hpp"
 
 using namespace persona;
 using namespace persona::test;

@@ -7,7 +7,7 @@
 #include <catch2/catch.hpp>
 #include <nlohmann/json.hpp>
 
-#include "tests/io/media_check.hpp"
+#include "tests/support/media_check.hpp"
 
 using namespace persona::test;
 

@@ -2,7 +2,7 @@
 #include <catch2/catch.hpp>
 
 #include "io/media/video_reader.hpp"
-#include "tests/io/media_check.hpp"
+#include "tests/support/media_check.hpp"
 
 using namespace persona::test;
 

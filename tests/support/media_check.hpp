@@ -1,41 +1,14 @@
-// Test helpers: run commands, and ask the ffmpeg/ffprobe CLIs (an independent reader)
-// what a media file holds.
+// Test helpers that ask the ffmpeg/ffprobe CLIs (an independent reader) what a media file
+// holds.
 #pragma once
 
-#include <cstdio>
 #include <cstdlib>
-#include <filesystem>
 #include <string>
 #include <vector>
 
-#include <sys/wait.h>
-#include <unistd.h>
+#include "tests/support/command.hpp"
 
 namespace persona::test {
-
-/// Exit code of `cmd` run by sh.
-inline int sh(const std::string& cmd) {
-  const int r = std::system(cmd.c_str());
-  return WIFEXITED(r) ? WEXITSTATUS(r) : 128 + WTERMSIG(r);
-}
-
-/// Standard output of `cmd`.
-inline std::string output_of(const std::string& cmd) {
-  std::string out;
-  FILE* p = ::popen(cmd.c_str(), "r");
-  char buf[4096];
-  for (std::size_t n; p && (n = std::fread(buf, 1, sizeof buf, p)) > 0;) out.append(buf, n);
-  if (p) ::pclose(p);
-  return out;
-}
-
-inline std::vector<std::string> lines_of(const std::string& text) {
-  std::vector<std::string> v;
-  std::size_t a = 0;
-  for (std::size_t b; (b = text.find('\n', a)) != std::string::npos; a = b + 1)
-    if (b > a) v.push_back(text.substr(a, b - a));
-  return v;
-}
 
 /// Presentation times of the first video stream's frames, as ffprobe prints them.
 inline std::vector<std::string> video_pts(const std::string& file) {
@@ -65,16 +38,5 @@ inline double psnr(const std::string& a, const std::string& b) {
   const auto at = out.find("average:");
   return at == std::string::npos ? 0.0 : std::atof(out.c_str() + at + 8);
 }
-
-/// A fresh temporary folder, removed with its contents at the end of the test.
-struct TempDir {
-  std::filesystem::path path;
-  TempDir() {
-    char tmpl[] = "/tmp/persona-test-XXXXXX";
-    path = ::mkdtemp(tmpl);
-  }
-  ~TempDir() { std::filesystem::remove_all(path); }
-  std::string operator/(const std::string& name) const { return (path / name).string(); }
-};
 
 }  // namespace persona::test

@@ -20,7 +20,7 @@
 #include "io/v4l2/pixel_format.hpp"
 #include "io/v4l2/v4l2_capture.hpp"
 #include "io/v4l2/v4l2_output.hpp"
-#include "tests/io/media_check.hpp"
+#include "tests/support/media_check.hpp"
 
 using namespace persona;
 using namespace persona::test;
@@ -93,17 +93,6 @@ cv::Mat round_trip(const cv::Mat& bgr, const std::string& fourcc) {
   cv::Mat out;
   back.convert(*frame, out);
   return out;
-}
-
-// Shell lines that wait (at most ~2 min) until `persona run` writing `out` has started
-// (its temporary file holds the header): under emulation, loading the executable alone
-// takes seconds, and a signal sent before its handler is installed would be lost.
-std::string wait_for_output(const std::string& out) {
-  const std::filesystem::path p(out);
-  const std::string temp = (p.parent_path() / ("." + p.filename().string() + ".tmp-")).string();
-  return "for i in $(seq 600); do for f in '" + temp +
-         "'*; do [ -s \"$f\" ] && break 2; done; "
-         "sleep 0.2; done; ";
 }
 
 // Every frame decodes without an error and the frames' times increase. (ffmpeg -f null is
