@@ -57,20 +57,26 @@ FrameFormat RenderStage::configure(const FrameFormat& input) {
   mesh_ = grid_mesh(puppet_.mean_depth, puppet_.mask, grid, params_.mesh_step);
   base_ = grid_surface(puppet_.mean_depth, puppet_.mask, grid).points;
 
-  // The mouth region: the outer-lip polygon of the mean fiducials, grown by a fifth of the
-  // mouth's width so the stretched band between the lips is inside it at any opening.
+  // The mouth region: the inner-lip polygon of the mean fiducials grown vertically by a
+  // tenth of the mouth's width (the lips part along the vertical), and kept inside the
+  // middle 80 % of the mouth's width: the corners stretch under any expression.
   const auto& f = puppet_.mean_fiducials;
   std::vector<cv::Point> lips;
-  for (int i = 48; i <= 59; ++i) lips.emplace_back(cvRound(f[i].x), cvRound(f[i].y));
+  for (int i = 60; i <= 67; ++i) lips.emplace_back(cvRound(f[i].x), cvRound(f[i].y));
   cv::Mat1b mouth(base_.size(), 0);
   cv::fillPoly(mouth, std::vector<std::vector<cv::Point>>{lips}, 255);
-  const int grow = std::max(1, cvRound(0.2 * cv::norm(f[ibug::kMouthLeft] - f[ibug::kMouthRight])));
-  cv::dilate(mouth, mouth,
-             cv::getStructuringElement(cv::MORPH_ELLIPSE, {2 * grow + 1, 2 * grow + 1}));
+  cv::polylines(mouth, std::vector<std::vector<cv::Point>>{lips}, true, 255);
+  const float left = f[ibug::kMouthRight].x, right = f[ibug::kMouthLeft].x;
+  const int grow = std::max(1, cvRound(0.1 * (right - left)));
+  cv::dilate(mouth, mouth, cv::getStructuringElement(cv::MORPH_RECT, {1, 2 * grow + 1}));
+  const int x0 = cvCeil(left + 0.1f * (right - left)), x1 = cvFloor(right - 0.1f * (right - left));
+  mouth.colRange(0, std::clamp(x0, 0, mouth.cols)).setTo(0);
+  mouth.colRange(std::clamp(x1 + 1, 0, mouth.cols), mouth.cols).setTo(0);
   mouth_triangles_.clear();
   mouth_quads_.clear();
   mouth_area_.clear();
   stretch_.create(base_.rows / params_.mesh_step + 1, base_.cols / params_.mesh_step + 1);
+  stretch_median_.create(stretch_.size());
   for (size_t t = 0; t < mesh_.triangles.size(); ++t) {
     const cv::Vec3i& tri = mesh_.triangles[t];
     bool inside = true;
@@ -100,8 +106,9 @@ FrameFormat RenderStage::configure(const FrameFormat& input) {
 }
 
 void RenderStage::mark_mouth_interior(const cv::Mat3f& deformed) {
-  // Stretch of each mouth triangle, gathered per grid quad and median-filtered: the lips
-  // part over a band of quads, while a lone stretched quad is noise in the deformation.
+  // Stretch of each mouth triangle, gathered per grid quad and median-filtered along the
+  // rows: parting lips stretch a horizontal band of quads (maybe one quad tall), while a
+  // lone stretched quad is noise in the deformation.
   stretch_.setTo(0);
   for (size_t j = 0; j < mouth_triangles_.size(); ++j) {
     const cv::Vec3i& tri = triangles_[mouth_triangles_[j]];
@@ -111,7 +118,12 @@ void RenderStage::mark_mouth_interior(const cv::Mat3f& deformed) {
     float& q = stretch_(mouth_quads_[j]);
     q = std::max(q, area / mouth_area_[j]);
   }
-  cv::medianBlur(stretch_, stretch_median_, 3);
+  stretch_median_.setTo(0);
+  for (int y = 0; y < stretch_.rows; ++y)
+    for (int x = 1; x + 1 < stretch_.cols; ++x) {
+      const float a = stretch_(y, x - 1), b = stretch_(y, x), c = stretch_(y, x + 1);
+      stretch_median_(y, x) = std::max(std::min(a, b), std::min(std::max(a, b), c));
+    }
   const float interior_row = static_cast<float>(base_.rows) + 0.5f;
   for (size_t j = 0; j < mouth_triangles_.size(); ++j) {
     if (!(stretch_median_(mouth_quads_[j]) > params_.mouth_stretch)) continue;

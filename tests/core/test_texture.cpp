@@ -1,0 +1,198 @@
+// The per-frame expression texture (src/texture/expression_texture) on synthetic
+// collections with known answers: exact eq. 3 when every photo is summed, the eq. 3
+// weight properties, a one-photo collection, the expression mode's warp, and the temporal
+// smoothing of the weights.
+#include <cmath>
+#include <random>
+
+#include <catch2/catch.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "face/landmarks.hpp"
+#include "texture/expression_texture.hpp"
+
+using namespace persona;
+
+namespace {
+
+const cv::Size kGrid(96, 112);
+
+// A textured photo: a smooth colour field plus detail, 0-255.
+cv::Mat3b photo_texture(unsigned seed) {
+  cv::theRNG().state = seed;
+  cv::Mat3f smooth(kGrid), fine(kGrid);
+  cv::randu(smooth, 0, 1);
+  cv::GaussianBlur(smooth, smooth, {0, 0}, 8);
+  cv::normalize(smooth, smooth, 60, 190, cv::NORM_MINMAX);
+  cv::randu(fine, -30, 30);
+  cv::GaussianBlur(fine, fine, {0, 0}, 0.7);
+  cv::Mat3b out;
+  cv::Mat(smooth + fine).convertTo(out, CV_8U);
+  return out;
+}
+
+// 68 landmarks spread over the grid, moved by `expression` px in a random direction each.
+std::vector<cv::Point2f> landmarks(float expression, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> angle(0, 2 * float(CV_PI));
+  std::vector<cv::Point2f> f;
+  for (int k = 0; k < 68; ++k) {
+    const float t = angle(rng);
+    f.emplace_back(20 + (k % 9) * 7 + expression * std::cos(t),
+                   20 + (k / 9) * 9 + expression * std::sin(t));
+  }
+  return f;
+}
+
+std::vector<cv::Point2f> fiducials(const std::vector<cv::Point2f>& all68) {
+  std::vector<cv::Point2f> f;
+  for (int i : kFiducialIndices) f.push_back(all68[i]);
+  return f;
+}
+
+// n photos, photo i with an expression offset growing with i; all visible.
+PersonaModel collection(int n) {
+  PersonaModel m;
+  m.mean_fiducials = landmarks(0, 7);
+  for (int i = 0; i < n; ++i) {
+    AlignedPhoto p;
+    p.texture = photo_texture(100 + i);
+    p.visible = cv::Mat1b(kGrid, 255);
+    p.fiducials = landmarks(1.5f * i, 7);  // same directions, growing offsets
+    m.photos.push_back(p);
+  }
+  return m;
+}
+
+TextureParams exact_params(int top_k) {
+  TextureParams p;
+  p.top_k = top_k;
+  p.smoothing = 0;
+  p.visibility_erode_px = 0;
+  return p;
+}
+
+double psnr(const cv::Mat& a, const cv::Mat& b) {
+  const double mse = cv::norm(a, b, cv::NORM_L2SQR) / (a.total() * a.channels());
+  return 10 * std::log10(255.0 * 255.0 / mse);
+}
+
+}  // namespace
+
+TEST_CASE("texture: with K = all photos the blend is exactly eq. 3", "[texture]") {
+  const PersonaModel m = collection(12);
+  ExpressionTexture tex(m, exact_params(12));
+  const auto target = fiducials(landmarks(4, 7));
+  const cv::Mat3f ours = tex.synthesize(target).clone();
+
+  std::vector<cv::Mat> photos;
+  std::vector<std::vector<cv::Point2f>> f;
+  for (const auto& p : m.photos) {
+    cv::Mat3f x;
+    p.texture.convertTo(x, CV_32F);
+    photos.push_back(x);
+    f.push_back(fiducials(p.fiducials));
+  }
+  const cv::Mat reference = blend_multiscale(photos, f, target, 5, TextureParams{}.weights);
+  CHECK(cv::norm(ours, reference, cv::NORM_INF) < 0.05);  // float rounding, 0-255 scale
+}
+
+TEST_CASE("texture: the photo with the target expression has the largest fine-level weight",
+          "[texture]") {
+  const PersonaModel m = collection(10);
+  ExpressionTexture tex(m, exact_params(10));
+  tex.synthesize(fiducials(m.photos[6].fiducials));
+  REQUIRE(tex.contributors().front() == 6);
+  const int finest = TextureParams{}.levels - 1;
+  std::vector<double> mean(10);
+  for (int i = 0; i < 10; ++i) mean[i] = cv::mean(tex.weight(i, finest))[0];
+  for (int i = 0; i < 10; ++i)
+    if (i != 6) CHECK(mean[6] > mean[i]);
+  // Per pixel the weights are normalised over the photos.
+  cv::Mat1f sum(tex.weight(0, finest).size(), 0.f);
+  for (int i = 0; i < 10; ++i) sum += tex.weight(i, finest);
+  CHECK(cv::norm(sum - 1, cv::NORM_INF) < 1e-4);
+  // The coarsest level is the uniform term alone.
+  double lo = 1e9, hi = 0;
+  for (int i = 0; i < 10; ++i) {
+    double a = 0, b = 0;
+    cv::minMaxLoc(tex.weight(i, 0), &a, &b);
+    lo = std::min(lo, a), hi = std::max(hi, b);
+  }
+  CHECK(hi / lo < 1.01);
+}
+
+TEST_CASE("texture: a one-photo collection reproduces the photo", "[texture]") {
+  const PersonaModel m = collection(1);
+  ExpressionTexture tex(m, exact_params(8));
+  cv::Mat3f expected;
+  m.photos[0].texture.convertTo(expected, CV_32F);
+  CHECK(psnr(tex.synthesize(fiducials(landmarks(3, 7))), expected) > 45);
+}
+
+TEST_CASE("texture: top-K stays near the blend of the whole collection", "[texture]") {
+  const PersonaModel m = collection(40);
+  ExpressionTexture all(m, exact_params(40)), top(m, exact_params(8));
+  const auto target = fiducials(landmarks(20, 7));
+  const cv::Mat3f a = all.synthesize(target).clone(), t = top.synthesize(target).clone();
+  cv::Mat diff;
+  cv::absdiff(a, t, diff);
+  CHECK(cv::mean(cv::mean(diff))[0] < 1.0);  // gray levels
+  CHECK(psnr(a, t) > 40);
+}
+
+TEST_CASE("texture: expression mode moves the blend to the target fiducials", "[texture]") {
+  const PersonaModel m = collection(1);
+  TextureParams p = exact_params(1);
+  p.mode = TextureMode::expression;
+  ExpressionTexture tex(m, p);
+  // The target is the mean moved 3 px right: the TPS is that translation, the texture
+  // moves with it.
+  auto target = fiducials(m.mean_fiducials);
+  for (auto& f : target) f.x += 3;
+  const cv::Mat3f out = tex.synthesize(target);
+  cv::Mat3f photo;
+  m.photos[0].texture.convertTo(photo, CV_32F);
+  const cv::Rect inner(10, 10, kGrid.width - 20, kGrid.height - 20);
+  const cv::Mat3f expected = photo(inner - cv::Point(3, 0));
+  CHECK(psnr(out(inner), expected) > 45);
+}
+
+TEST_CASE("texture: smoothing the weights damps a flickering target", "[texture]") {
+  const PersonaModel m = collection(10);
+  const auto a = fiducials(m.photos[2].fiducials), b = fiducials(m.photos[7].fiducials);
+  const auto flicker = [&](double smoothing) {
+    TextureParams p = exact_params(10);
+    p.smoothing = smoothing;
+    ExpressionTexture tex(m, p);
+    cv::Mat3f prev = tex.synthesize(a).clone();
+    double change = 0;
+    for (int k = 1; k < 20; ++k) {
+      const cv::Mat3f now = tex.synthesize(k % 2 ? b : a).clone();
+      if (k > 10) change += cv::norm(now, prev, cv::NORM_L1) / now.total();
+      prev = now;
+    }
+    return change;
+  };
+  const double raw = flicker(0), smooth = flicker(0.6);
+  INFO("frame-to-frame change without / with smoothing: " << raw << " / " << smooth);
+  CHECK(smooth < raw / 2);
+  // After reset() the next frame is not pulled towards the last one.
+  TextureParams p = exact_params(10);
+  p.smoothing = 0.9;
+  ExpressionTexture tex(m, p), fresh(m, exact_params(10));
+  tex.synthesize(a);
+  tex.reset();
+  CHECK(cv::norm(tex.synthesize(b), fresh.synthesize(b), cv::NORM_INF) < 1e-3);
+}
+
+TEST_CASE("texture: bad input is refused", "[texture]") {
+  PersonaModel empty;
+  empty.mean_fiducials = landmarks(0, 7);
+  CHECK_THROWS_WITH(ExpressionTexture(empty, TextureParams{}),
+                    Catch::Contains("the model holds no photos"));
+  const PersonaModel m = collection(2);
+  ExpressionTexture tex(m, TextureParams{});
+  CHECK_THROWS_WITH(tex.synthesize(std::vector<cv::Point2f>(12)),
+                    Catch::Contains("12 target fiducials, expected 49"));
+}

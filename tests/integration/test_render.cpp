@@ -1,0 +1,213 @@
+// The render stage (filters/render) on the Obama sample model with known poses and
+// deformations: the mouth interior, the output modes, the colour match and the no-face
+// policies, each against what the mode must produce exactly.
+#include <catch2/catch.hpp>
+
+#include <filesystem>
+
+#include <opencv2/imgproc.hpp>
+
+#include "face/landmarks.hpp"
+#include "filters/render.hpp"
+#include "geometry/rigid_align.hpp"
+#include "io/model_file.hpp"
+#include "transfer/deformation_transfer.hpp"
+
+using namespace persona;
+
+namespace {
+
+const std::filesystem::path kModels = PERSONA_TEST_MODELS_DIR;
+const cv::Size kFrame(640, 480);
+const cv::Vec3b kGreen(0, 255, 0);
+
+struct Models {
+  PersonaModel puppet = io::read_model(kModels / "obama.persona");
+  PersonaModel driver = io::read_model(kModels / "aoc.persona");
+};
+
+const Models& models() {
+  static const Models m;
+  return m;
+}
+
+// A frontal driver head 45 cm away, the puppet's mean texture, no deformation.
+FrameRecord frame_record(const cv::Mat3b& image) {
+  const PersonaModel& p = models().puppet;
+  FrameRecord f;
+  f.image = image.clone();
+  f.pose = Pose{cv::Matx33d::diag({1, -1, -1}), {0, 0, 45}};
+  f.camera = Camera{700, {kFrame.width / 2.0, kFrame.height / 2.0}};
+  p.average_multiscale.convertTo(f.texture, CV_32F);
+  f.puppet_displacement = cv::Mat3f(p.grid.size(), cv::Vec3f(0, 0, 0));
+  return f;
+}
+
+cv::Mat3b noise_image(unsigned seed) {
+  cv::theRNG().state = seed;
+  cv::Mat3b img(kFrame);
+  cv::randu(img, 0, 256);
+  return img;
+}
+
+RenderParams params(OutputMode mode) {
+  RenderParams p;
+  p.mode = mode;
+  p.mouth_colour = {0, 255, 0};
+  return p;
+}
+
+int count_colour(const cv::Mat3b& img, cv::Vec3b c) {
+  cv::Mat1b hit;
+  cv::inRange(img, c - cv::Vec3b(2, 2, 2), c + cv::Vec3b(2, 2, 2), hit);
+  return cv::countNonZero(hit);
+}
+
+}  // namespace
+
+TEST_CASE("render: parted lips show the mouth interior, closed lips do not",
+          "[integration][render]") {
+  const PersonaModel& p = models().puppet;
+  RenderStage stage(p, models().driver, params(OutputMode::face));
+  stage.configure({kFrame.width, kFrame.height, 30});
+  FrameRecord closed = frame_record(cv::Mat3b(kFrame, cv::Vec3b(20, 20, 20)));
+  stage.process(closed);
+  CHECK(count_colour(closed.image, kGreen) == 0);
+
+  // The jaw drops: every grid point below the inner-lip line, between the mouth corners,
+  // moves 0.8 cm down (model y is up).
+  const auto& f = p.mean_fiducials;
+  const float lip_y = 0.5f * (f[62].y + f[66].y);
+  const float left = f[ibug::kMouthRight].x, right = f[ibug::kMouthLeft].x;
+  const float drop_cm = 0.8f;
+  FrameRecord open = frame_record(cv::Mat3b(kFrame, cv::Vec3b(20, 20, 20)));
+  for (int v = 0; v < p.grid.height; ++v)
+    for (int u = 0; u < p.grid.width; ++u)
+      if (v > lip_y && u > left && u < right) open.puppet_displacement(v, u) = {0, -drop_cm, 0};
+  stage.process(open);
+  // The gap, projected: the band of quads the lip line crosses, between the mesh rows
+  // above (still) and below it (dropped), over the mouth's middle 80 % where interior is
+  // allowed.
+  const int step = RenderParams{}.mesh_step;
+  const float top = std::floor(lip_y / step) * step, bottom = top + step;
+  const float x0 = left + 0.1f * (right - left), x1 = right - 0.1f * (right - left);
+  const Pose pose = compose(puppet_to_driver(p, models().driver), *open.pose);
+  const auto image_of = [&](float u, float v, float dy) {
+    cv::Point3f q = p.grid.point(u, v, p.mean_depth(cvRound(v), cvRound(u)));
+    q.y += dy;
+    return pose.project(q, open.camera);
+  };
+  const cv::Point2d a = image_of(x0, top, 0), b = image_of(x1, top, 0);
+  const cv::Point2d c = image_of(0.5f * (x0 + x1), bottom, -drop_cm);
+  cv::Mat1b hit;
+  cv::inRange(open.image, kGreen - cv::Vec3b(2, 2, 2), kGreen + cv::Vec3b(2, 2, 2), hit);
+  const cv::Rect box = cv::boundingRect(hit);
+  INFO("interior " << box << ", the gap from x " << a.x << " to " << b.x << ", y " << a.y << " to "
+                   << c.y);
+  CHECK(std::abs(box.x - a.x) < step + 1);
+  CHECK(std::abs(box.br().x - b.x) < step + 1);
+  CHECK(std::abs(box.br().y - c.y) < 2);
+  CHECK(box.y <= 0.5 * (a.y + b.y) + 1);
+  // The band is filled: interior covers most of its box (the lips bound it, slightly curved).
+  CHECK(cv::countNonZero(hit) > 0.8 * box.area());
+}
+
+TEST_CASE(
+    "render: composite leaves the driver outside the face, side-by-side is driver | "
+    "composite, face is on the background",
+    "[integration][render]") {
+  const PersonaModel& p = models().puppet;
+  const cv::Mat3b driver = noise_image(3);
+  RenderStage composite(p, models().driver, params(OutputMode::composite));
+  RenderStage both(p, models().driver, params(OutputMode::side_by_side));
+  RenderStage face(p, models().driver, params(OutputMode::face));
+  CHECK(composite.configure({640, 480, 30}).width == 640);
+  CHECK(both.configure({640, 480, 30}).width == 1280);
+  face.configure({640, 480, 30});
+
+  FrameRecord c = frame_record(driver), s = frame_record(driver), fr = frame_record(driver);
+  composite.process(c);
+  both.process(s);
+  face.process(fr);
+  REQUIRE(s.image.size() == cv::Size(1280, 480));
+  CHECK(cv::norm(s.image.colRange(0, 640), driver, cv::NORM_INF) == 0);
+  CHECK(cv::norm(s.image.colRange(640, 1280), c.image, cv::NORM_INF) == 0);
+
+  // The face changed the middle of the frame, and nothing far from it.
+  cv::Mat diff;
+  cv::absdiff(c.image, driver, diff);
+  const cv::Rect border_band(0, 0, 640, 40);  // the head spans ~ rows 140-340
+  CHECK(cv::norm(diff(border_band), cv::NORM_INF) == 0);
+  const double centre_change = cv::mean(diff(cv::Rect(290, 200, 60, 60)))[0];
+  CHECK(centre_change > 20);
+
+  // Face mode: the background where the head is not.
+  const cv::Vec3b bg = RenderParams{}.background;
+  CHECK(fr.image.at<cv::Vec3b>(10, 10) == bg);
+  CHECK(fr.image.at<cv::Vec3b>(470, 630) == bg);
+  CHECK(fr.image.at<cv::Vec3b>(240, 320) != bg);
+}
+
+TEST_CASE("render: composite matches the puppet's colour to the driver's skin",
+          "[integration][render]") {
+  const PersonaModel& p = models().puppet;
+  RenderParams rp = params(OutputMode::composite);
+  rp.colour_smoothing = 0;
+  RenderStage stage(p, models().driver, rp);
+  stage.configure({640, 480, 30});
+  const cv::Vec3b skin(90, 140, 200);
+  FrameRecord f = frame_record(cv::Mat3b(kFrame, skin));
+  stage.process(f);
+  // The fully covered pixels: those where the puppet on black and on white agree.
+  RenderParams on_black = params(OutputMode::face), on_white = on_black;
+  on_black.background = {0, 0, 0};
+  on_white.background = {255, 255, 255};
+  RenderStage black(p, models().driver, on_black), white(p, models().driver, on_white);
+  black.configure({640, 480, 30});
+  white.configure({640, 480, 30});
+  FrameRecord b = frame_record(cv::Mat3b(kFrame)), w = frame_record(cv::Mat3b(kFrame));
+  black.process(b);
+  white.process(w);
+  cv::Mat1b covered;
+  cv::inRange(cv::Mat(cv::abs(cv::Mat3s(b.image) - cv::Mat3s(w.image))), cv::Scalar::all(0),
+              cv::Scalar::all(0), covered);
+  REQUIRE(cv::countNonZero(covered) > 10000);
+  // There the puppet's mean colour is the driver's skin (a per-channel gain), to 2 %; the
+  // puppet alone is far from it.
+  const cv::Scalar matched = cv::mean(f.image, covered), raw = cv::mean(b.image, covered);
+  double raw_error = 0;
+  for (int k = 0; k < 3; ++k) {
+    CHECK(matched[k] == Approx(skin[k]).epsilon(0.02));
+    raw_error = std::max(raw_error, std::abs(raw[k] - skin[k]) / skin[k]);
+  }
+  CHECK(raw_error > 0.1);
+}
+
+TEST_CASE("render: a frame without a face follows the no-face policy", "[integration][render]") {
+  const PersonaModel& p = models().puppet;
+  const cv::Mat3b driver = noise_image(5), later = noise_image(6);
+  for (const NoFacePolicy policy : {NoFacePolicy::hold, NoFacePolicy::driver, NoFacePolicy::blank})
+    for (const OutputMode mode : {OutputMode::composite, OutputMode::side_by_side}) {
+      RenderParams rp = params(mode);
+      rp.no_face = policy;
+      RenderStage stage(p, models().driver, rp);
+      stage.configure({640, 480, 30});
+      FrameRecord with = frame_record(driver);
+      stage.process(with);
+      FrameRecord without = frame_record(later);
+      without.pose.reset();
+      stage.process(without);
+      const cv::Mat3b out = without.image;
+      const cv::Mat3b panel =
+          mode == OutputMode::side_by_side ? cv::Mat3b(out.colRange(640, 1280)) : out;
+      const cv::Mat3b previous = mode == OutputMode::side_by_side
+                                     ? cv::Mat3b(with.image.colRange(640, 1280))
+                                     : cv::Mat3b(with.image);
+      INFO("policy " << int(policy) << ", mode " << int(mode));
+      if (mode == OutputMode::side_by_side)
+        CHECK(cv::norm(out.colRange(0, 640), later, cv::NORM_INF) == 0);
+      if (policy == NoFacePolicy::hold) CHECK(cv::norm(panel, previous, cv::NORM_INF) == 0);
+      if (policy == NoFacePolicy::driver) CHECK(cv::norm(panel, later, cv::NORM_INF) == 0);
+      if (policy == NoFacePolicy::blank) CHECK(cv::countNonZero(panel.reshape(1)) == 0);
+    }
+}
