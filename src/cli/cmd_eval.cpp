@@ -72,6 +72,18 @@ struct Setup {
         tps_lambda(c.real("tps.lambda", 0.0, 1e9)) {}
 };
 
+// The mouth on the grid: the outer-lip polygon of a face's 68 grid landmarks, grown by a
+// fifth of the mouth's width (the lips and what is between and around them).
+cv::Mat1b mouth_region(const std::vector<cv::Point2f>& grid68, cv::Size size) {
+  std::vector<cv::Point> lips;
+  for (int i = 48; i <= 59; ++i) lips.emplace_back(cvRound(grid68[i].x), cvRound(grid68[i].y));
+  cv::Mat1b m(size, 0);
+  cv::fillPoly(m, std::vector<std::vector<cv::Point>>{lips}, 255);
+  const int grow = std::max(1, cvRound(0.2 * cv::norm(grid68[54] - grid68[48])));
+  cv::dilate(m, m, cv::getStructuringElement(cv::MORPH_ELLIPSE, {2 * grow + 1, 2 * grow + 1}));
+  return m;
+}
+
 PersonaModel load_model(const std::filesystem::path& path, const CanonicalGrid& grid) {
   PersonaModel m = io::read_model(path);
   if (m.grid.size() != grid.size())
@@ -373,8 +385,10 @@ void evaluate(EvalOptions o) {
       if (orf && out.size() == ref.size()) {
         // The output seen through the reference's frontalization: the same face region.
         const cv::Mat1b where = mask & orf->frontal.visible;
-        records.back().self =
-            eval::fidelity(eval::warp_to_grid(out, orf->frontal.map), orf->texture, where);
+        const cv::Mat3b seen = eval::warp_to_grid(out, orf->frontal.map);
+        records.back().self = eval::fidelity(seen, orf->texture, where);
+        records.back().mouth = eval::fidelity(
+            seen, orf->texture, where & mouth_region(orf->frontal.fiducials, mask.size()));
         records.back().baseline =
             eval::fidelity(eval::baseline_texture(puppet.average_dense, puppet.mean_fiducials,
                                                   orf->frontal.fiducials, S.tps_lambda),

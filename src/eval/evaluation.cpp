@@ -145,9 +145,11 @@ nlohmann::json make_report(const std::vector<FrameRecord>& frames, const RunCoun
 
   // PSNR of the mean squared error over all frames, so one perfect frame (infinite PSNR)
   // does not swallow the average.
-  std::vector<double> mse, ssim, base_mse, base_ssim;
+  std::vector<double> mse, ssim, base_mse, base_ssim, mouth_mse, mouth_ssim;
   for (const auto& f : frames) {
     if (!std::isnan(f.self.mse)) mse.push_back(f.self.mse), ssim.push_back(f.self.ssim);
+    if (!std::isnan(f.mouth.mse))
+      mouth_mse.push_back(f.mouth.mse), mouth_ssim.push_back(f.mouth.ssim);
     if (!std::isnan(f.baseline.mse))
       base_mse.push_back(f.baseline.mse), base_ssim.push_back(f.baseline.ssim);
   }
@@ -158,6 +160,8 @@ nlohmann::json make_report(const std::vector<FrameRecord>& frames, const RunCoun
                            {"ssim", figure(mean(ssim))},
                            {"baseline_psnr", figure(psnr_of(base_mse))},
                            {"baseline_ssim", figure(mean(base_ssim))},
+                           {"mouth_psnr", figure(psnr_of(mouth_mse))},
+                           {"mouth_ssim", figure(mean(mouth_ssim))},
                            {"frames", mse.size()}};
   if (counts.reference && counts.reference_frames != counts.driver_frames)
     flags.push_back("self_reenactment: the reference has " +
@@ -230,6 +234,8 @@ std::string report_table(const nlohmann::json& r) {
   row("SSIM in the face", "self_reenactment.ssim", "");
   row("baseline 1 PSNR", "self_reenactment.baseline_psnr", "dB");
   row("baseline 1 SSIM", "self_reenactment.baseline_ssim", "");
+  row("PSNR in the mouth", "self_reenactment.mouth_psnr", "dB");
+  row("SSIM in the mouth", "self_reenactment.mouth_ssim", "");
   out += "coverage\n";
   row("tracked", "coverage.tracked", "frames");
   row("fallback", "coverage.fallback", "frames");

@@ -35,6 +35,7 @@ struct FrameRecord {
   double identity_puppet = kNotMeasured, identity_driver = kNotMeasured;  ///< distances
   Fidelity self{kNotMeasured, kNotMeasured};                              ///< output vs reference
   Fidelity baseline{kNotMeasured, kNotMeasured};  ///< baseline 1 vs reference
+  Fidelity mouth{kNotMeasured, kNotMeasured};     ///< output vs reference, mouth region only
 };
 
 /// Frame-to-frame motion and flicker of one video, fed frame by frame in order.
