@@ -24,7 +24,14 @@ add_test(NAME build_obama_model
   COMMAND persona build ${CMAKE_SOURCE_DIR}/samples/obama -o ${TEST_MODELS_DIR}/obama.persona --timings)
 add_test(NAME build_aoc_model
   COMMAND persona build ${CMAKE_SOURCE_DIR}/samples/aoc/aoc.mp4 -o ${TEST_MODELS_DIR}/aoc.persona --timings)
-set_tests_properties(build_obama_model build_aoc_model PROPERTIES
+# Self-reenactment needs an Obama model that has not seen the clip it re-enacts.
+add_test(NAME build_obama_heldout_model
+  COMMAND persona build ${CMAKE_SOURCE_DIR}/samples/obama/clip01.mp4 ${CMAKE_SOURCE_DIR}/samples/obama/clip02.mp4
+          ${CMAKE_SOURCE_DIR}/samples/obama/clip04.mp4 ${CMAKE_SOURCE_DIR}/samples/obama/clip05.mp4
+          ${CMAKE_SOURCE_DIR}/samples/obama/clip12.mp4 ${CMAKE_SOURCE_DIR}/samples/obama/clip20.mp4
+          ${CMAKE_SOURCE_DIR}/samples/obama/clip27.mp4 ${CMAKE_SOURCE_DIR}/samples/obama/clip39.mp4
+          -o ${TEST_MODELS_DIR}/obama_without_clip03.persona)
+set_tests_properties(build_obama_model build_aoc_model build_obama_heldout_model PROPERTIES
   FIXTURES_SETUP sample_models LABELS integration)
 
 file(GLOB INTEGRATION_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/integration/test_*.cpp)

@@ -1,0 +1,126 @@
+// The finished puppet video (issue 5) on the samples, measured by persona eval: the Obama
+// model driven by the AOC clip (side-by-side demo, composite figures), and the Obama model
+// built without clip03 re-enacting clip03 against the real frames and baseline 1.
+#include <catch2/catch.hpp>
+
+#include <filesystem>
+#include <fstream>
+
+#include <nlohmann/json.hpp>
+
+#include "io/media/video_reader.hpp"
+#include "tests/support/command.hpp"
+
+using namespace persona;
+using namespace persona::test;
+namespace fs = std::filesystem;
+
+namespace {
+
+const fs::path kModels = PERSONA_TEST_MODELS_DIR;
+const fs::path kSamples = PERSONA_SAMPLES_DIR;
+const std::string kClip = (kSamples / "aoc/aoc.mp4").string();
+
+nlohmann::json read_json(const fs::path& p) {
+  std::ifstream f(p);
+  return nlohmann::json::parse(f);
+}
+
+double figure(const nlohmann::json& j, const std::string& section, const std::string& key) {
+  return j.at(section).at(key).get<double>();
+}
+
+}  // namespace
+
+TEST_CASE("run --mode side-by-side: the README demo, every frame and the audio kept",
+          "[integration][run_composite]") {
+  TempDir dir("sbs");
+  const auto r = run_command(
+      persona_cmd("run -i " + kClip + " -o " + dir / "demo.mp4" + " --mode side-by-side --puppet " +
+                  (kModels / "obama.persona").string() + " --driver-model " +
+                  (kModels / "aoc.persona").string() + " --stats " + dir / "s.json"));
+  INFO(r.output);
+  REQUIRE(r.exit_code == 0);
+  const auto stats = read_json(dir / "s.json");
+  CHECK(stats["frames_in"] == 200);
+  CHECK(stats["frames_out"] == 200);
+  for (const char* stage : {"track", "pose", "driver_flow", "transfer", "texture", "render"})
+    CHECK(stats["stages"].contains(stage));
+  const std::string probe =
+      output_of("ffprobe -v error -show_entries stream=codec_type,width,height -of csv=p=0 " +
+                dir / "demo.mp4");
+  CHECK_THAT(probe, Catch::Contains("video,1024,512"));
+  CHECK_THAT(probe, Catch::Contains("audio"));
+  // The left half is the driver as it came in.
+  io::VideoReader driver(kClip), out(dir / "demo.mp4");
+  cv::Mat a, b;
+  int frames = 0;
+  double left = 0, right = 0;
+  const cv::Rect face(206, 206, 100, 100);
+  while (driver.read(a) && out.read(b)) {
+    left += cv::PSNR(a, b.colRange(0, 512));
+    right += cv::PSNR(a(face), b.colRange(512, 1024)(face));
+    ++frames;
+  }
+  CHECK(frames == 200);
+  INFO("PSNR against the driver: left half " << left / frames << " dB, right face "
+                                             << right / frames << " dB");
+  CHECK(left / frames > 30);   // encoding noise only
+  CHECK(right / frames < 20);  // the puppet's face
+}
+
+TEST_CASE(
+    "run composite, measured: lips, pose, identity and stability follow the issue's "
+    "figures",
+    "[integration][run_composite]") {
+  TempDir dir("composite");
+  const std::string models = " --puppet " + (kModels / "obama.persona").string() +
+                             " --driver-model " + (kModels / "aoc.persona").string();
+  const auto r =
+      run_command(persona_cmd("run -i " + kClip + " -o " + dir / "out.mp4" + models + " --stats " +
+                              dir / "s.json"));  // the default mode with a puppet: composite
+  INFO(r.output);
+  REQUIRE(r.exit_code == 0);
+  const auto e = run_command(
+      persona_cmd("eval --driver " + kClip + " --output " + dir / "out.mp4" + models + " --stats " +
+                  dir / "s.json" + " --json " + dir / "eval.json" +
+                  " --require 'expression.mouth_corr>=0.8' --require 'pose.median_deg<=5'"
+                  " --require 'identity.puppet_share>=0.9' --require 'stability.ratio<=1.5'"));
+  INFO(e.output);
+  CHECK(e.exit_code == 0);
+  const auto j = read_json(dir / "eval.json");
+  CHECK(j.at("frames") == 200);
+  CHECK(figure(j, "expression", "mouth_corr") > 0.8);
+  CHECK(figure(j, "pose", "median_deg") < 5);
+  CHECK(figure(j, "identity", "puppet_share") >= 0.9);
+  CHECK(figure(j, "stability", "ratio") <= 1.5);
+}
+
+TEST_CASE(
+    "self-reenactment: the Obama model without clip03 re-enacts clip03 better than "
+    "baseline 1",
+    "[integration][run_composite]") {
+  TempDir dir("self");
+  const std::string clip = (kSamples / "obama/clip03.mp4").string();
+  const std::string puppet = (kModels / "obama_without_clip03.persona").string();
+  const std::string env = "XDG_CACHE_HOME=" + dir / "cache" + " ";
+  const auto r = run_command(
+      env + persona_cmd("run -i " + clip + " -o " + dir / "out.mp4" + " --puppet " + puppet));
+  INFO(r.output);
+  REQUIRE(r.exit_code == 0);
+  const auto e = run_command(persona_cmd("eval --driver " + clip + " --output " + dir / "out.mp4" +
+                                         " --reference " + clip + " --puppet " + puppet +
+                                         " --json " + dir / "eval.json"));
+  INFO(e.output);
+  REQUIRE(e.exit_code == 0);
+  const auto j = read_json(dir / "eval.json");
+  const double psnr = figure(j, "self_reenactment", "psnr"),
+               ssim = figure(j, "self_reenactment", "ssim"),
+               base_psnr = figure(j, "self_reenactment", "baseline_psnr"),
+               base_ssim = figure(j, "self_reenactment", "baseline_ssim");
+  INFO("PSNR " << psnr << " vs baseline " << base_psnr << ", SSIM " << ssim << " vs " << base_ssim);
+  // Measured: 20.6 dB against 15.0 dB, SSIM 0.742 against 0.695.
+  CHECK(psnr > base_psnr + 3);
+  CHECK(ssim > base_ssim + 0.02);
+  CHECK(j.at("self_reenactment").at("frames").get<int>() > 100);
+}
