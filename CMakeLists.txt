@@ -67,8 +67,8 @@ add_custom_target(demo
   COMMAND $<TARGET_FILE:persona> build ${CMAKE_SOURCE_DIR}/samples/aoc/aoc.mp4 -o ${DEMO_DIR}/aoc.persona
   COMMAND $<TARGET_FILE:persona> inspect ${DEMO_DIR}/aoc.persona --sheet ${DEMO_DIR}/aoc.png --mesh ${DEMO_DIR}/aoc.obj
   COMMAND $<TARGET_FILE:persona> run -i ${CMAKE_SOURCE_DIR}/samples/aoc/aoc.mp4
-          -o ${DEMO_DIR}/aoc_drives_obama_mesh.mp4 --mode mesh --puppet ${DEMO_DIR}/obama.persona
-          --driver-model ${DEMO_DIR}/aoc.persona --stats ${DEMO_DIR}/aoc_drives_obama_mesh.json
-  COMMAND ${CMAKE_COMMAND} -E echo "demo: models, sheets, meshes and the puppet-mesh video in ${DEMO_DIR}"
+          -o ${DEMO_DIR}/aoc_drives_obama.mp4 --mode side-by-side --puppet ${DEMO_DIR}/obama.persona
+          --driver-model ${DEMO_DIR}/aoc.persona --stats ${DEMO_DIR}/aoc_drives_obama.json
+  COMMAND ${CMAKE_COMMAND} -E echo "demo: models, sheets, meshes and the puppet video (AOC | Obama) in ${DEMO_DIR}"
   DEPENDS persona
   USES_TERMINAL)
