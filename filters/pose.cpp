@@ -1,5 +1,7 @@
 #include "filters/pose.hpp"
 
+#include <cmath>
+
 #include "face/landmarks.hpp"
 
 namespace persona {
@@ -8,6 +10,7 @@ PoseParams PoseParams::from_config(const Config& cfg) {
   PoseParams p;
   p.focal_factor = cfg.real("frontalize.focal_factor", 0.2, 10.0);
   p.focal_px = cfg.real("pose.focal_px", 0.0, 1e6);
+  p.max_angle_deg = cfg.real("detect.max_angle_deg", 0.0, 90.0);
   return p;
 }
 
@@ -33,7 +36,12 @@ void PoseStage::process(FrameRecord& frame) {
   std::vector<cv::Point2f> image;
   for (int i : kFiducialIndices) image.push_back(frame.landmarks[i]);
   previous_ = solve_pose(model_, image, camera_, previous_ ? &*previous_ : nullptr);
-  frame.pose = previous_;
+  // The turned head's pose still warm-starts the next frame's.
+  const HeadAngles a = head_angles(*previous_);
+  if (std::abs(a.yaw) <= params_.max_angle_deg && std::abs(a.pitch) <= params_.max_angle_deg)
+    frame.pose = previous_;
+  else
+    frame.pose.reset();
 }
 
 }  // namespace persona

@@ -1,6 +1,7 @@
 #include "filters/track.hpp"
 
 #include <algorithm>
+#include <cstdio>
 
 #include <opencv2/imgproc.hpp>
 
@@ -46,6 +47,11 @@ std::optional<std::vector<cv::Point2f>> TrackStage::detect_and_fit(const cv::Mat
                                                                    int max_side) {
   auto boxes = detector_.detect(gray(area), max_side);
   if (boxes.empty()) return std::nullopt;
+  if (boxes.size() > 1 && !several_faces_said_) {
+    several_faces_said_ = true;
+    std::fprintf(stderr, "persona: track: %zu faces in frame %lld; following the largest\n",
+                 boxes.size(), static_cast<long long>(frame_index_));
+  }
   // The largest face, consistently (as persona build does).
   cv::Rect box =
       *std::max_element(boxes.begin(), boxes.end(),
@@ -67,6 +73,7 @@ cv::Rect TrackStage::predicted_box() const {
 }
 
 void TrackStage::process(FrameRecord& frame) {
+  frame_index_ = frame.index;
   cv::Mat1b gray;
   cv::cvtColor(frame.image, gray, cv::COLOR_BGR2GRAY);
   const cv::Rect whole(0, 0, gray.cols, gray.rows);

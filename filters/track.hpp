@@ -2,7 +2,8 @@
 // the full frame is searched only at the start, after a loss and periodically at reduced
 // resolution (a face may appear elsewhere); otherwise the landmarks are fitted in a box
 // predicted from the previous frame's, with a re-detection in a crop around it when the fit
-// degrades. The landmarks are smoothed over time with One Euro filters.
+// degrades. The landmarks are smoothed over time with One Euro filters. With several faces
+// in view the largest is followed (as persona build keeps the largest), said once on stderr.
 #pragma once
 
 #include <array>
@@ -55,6 +56,8 @@ class TrackStage : public Stage {
   std::int64_t last_full_ = -1'000'000;
   std::array<OneEuroFilter, 2 * 68> filters_;
   int full_detections_ = 0, crop_detections_ = 0;
+  std::int64_t frame_index_ = 0;     // of the frame being processed, for messages
+  bool several_faces_said_ = false;  // "N faces ... following the largest" is said once
 };
 
 }  // namespace persona

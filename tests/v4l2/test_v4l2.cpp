@@ -1,6 +1,7 @@
 // Against real kernel devices: vivid (capture /dev/video0, output /dev/video1) and
 // v4l2loopback (/dev/video10), as ../shared/tools/v4l2vm provides them inside its guest
-// (run_in_guest.sh). The cases run in order: the last one removes vivid.
+// (run_in_guest.sh). The cases run in order: the last two remove vivid (the first of them binds
+// it again).
 #include <atomic>
 #include <chrono>
 #include <cstring>
@@ -249,6 +250,32 @@ TEST_CASE("persona run into v4l2loopback: a reader sees the clip's frames", "[v4
   INFO(text);
   REQUIRE(text.find("stopped by signal") != std::string::npos);
   REQUIRE(text.find(", dropped 0;") != std::string::npos);  // a file source never drops
+}
+
+TEST_CASE("the output device vanishing mid-run: a clear error, the input stops, no hang",
+          "[v4l2]") {
+  TempDir dir;
+  const std::string clip = dir / "clip.mkv", stats = dir / "sink.json";
+  // 30 s at 25 fps, played into vivid's output at its own pace: 750 frames if nothing fails.
+  REQUIRE(
+      sh("ffmpeg -nostdin -v error -f lavfi -i testsrc2=size=640x480:rate=25 -t 30 -c:v mpeg4 '" +
+         clip + "'") == 0);
+  // Started once persona holds the device open; vivid is bound again afterwards for the
+  // camera case below.
+  const std::string err = output_of(
+      "timeout 300 '" + kExe + "' run -i '" + clip + "' -o /dev/video1 --stats '" + stats +
+      "' 2>&1 & pid=$!; for i in $(seq 600); do ls -l /proc/$pid/fd 2>/dev/null | grep -q "
+      "/dev/video1 && break; sleep 0.2; done; sleep 2; "
+      "echo vivid.0 > /sys/bus/platform/drivers/vivid/unbind; wait $pid; echo \"rc=$?\"; "
+      "echo vivid.0 > /sys/bus/platform/drivers/vivid/bind; "
+      "for i in $(seq 100); do [ -e /dev/video0 ] && break; sleep 0.1; done");
+  INFO(err);
+  REQUIRE(err.find("persona: /dev/video1: device disconnected") != std::string::npos);
+  REQUIRE(err.find("rc=1") != std::string::npos);
+  const auto j = read_json(stats);
+  REQUIRE(j["frames_out"] > 0);
+  REQUIRE(j["frames_in"] < 750);  // the input stopped with the output
+  REQUIRE(std::filesystem::exists("/dev/video0"));
 }
 
 TEST_CASE("the camera vanishing mid-run ends it with a clear message and a finalised file",
