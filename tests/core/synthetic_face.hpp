@@ -46,7 +46,8 @@ inline cv::Mat3b render_face(const FaceShape& shape, const cv::Mat3b& texture,
   for (int v = 0; v < grid.height * kSub; ++v)
     for (int u = 0; u < grid.width * kSub; ++u) {
       const cv::Point2f g(static_cast<float>(u) / kSub, static_cast<float>(v) / kSub);
-      if (!shape.mask(cv::Point(g))) continue;
+      const cv::Point gi(g);  // rounds: the last subsamples of a row round past the grid
+      if (gi.x >= grid.width || gi.y >= grid.height || !shape.mask(gi)) continue;
       const cv::Point3f X = grid.point(g.x, g.y, sample_depth(shape.depth, g));
       const cv::Vec3d c = pose.to_camera(X);
       const cv::Point2d p = pose.project(X, cam);
@@ -54,7 +55,7 @@ inline cv::Mat3b render_face(const FaceShape& shape, const cv::Mat3b& texture,
       if (px < 0 || py < 0 || px >= size.width || py >= size.height) continue;
       if (c[2] < z(py, px)) {
         z(py, px) = static_cast<float>(c[2]);
-        img(py, px) = texture(cv::Point(g));
+        img(py, px) = texture(gi);
       }
     }
   return img;

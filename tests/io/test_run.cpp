@@ -4,6 +4,10 @@
 #include <sstream>
 #include <thread>
 
+#include <fcntl.h>
+#include <sys/file.h>
+#include <unistd.h>
+
 #include <catch2/catch.hpp>
 #include <nlohmann/json.hpp>
 
@@ -123,11 +127,14 @@ TEST_CASE("run --preview without a display: one warning line and a normal run", 
 namespace {
 
 // A private X server on :97 for the --preview tests, bounded by timeout and killed at the
-// end whatever happens; `ready` is false where Xvfb or xwininfo is not installed.
+// end whatever happens; `ready` is false where Xvfb or xwininfo is not installed. The tests
+// using it take turns through a lock (under ctest -j one would kill the other's server).
 struct Xvfb {
+  int lock = ::open("/tmp/persona_test_xvfb97.lock", O_CREAT | O_RDWR | O_CLOEXEC, 0666);
   std::string pid;
   bool ready = false;
   Xvfb() {
+    if (lock >= 0) ::flock(lock, LOCK_EX);
     if (sh("command -v Xvfb >/dev/null && command -v xwininfo >/dev/null") != 0) return;
     pid = lines_of(output_of("timeout 120 Xvfb :97 -nolisten tcp >/dev/null 2>&1 & echo $!")).at(0);
     ready = sh("for i in $(seq 100); do xwininfo -root -display :97 >/dev/null 2>&1 && exit 0; "
@@ -135,6 +142,7 @@ struct Xvfb {
   }
   ~Xvfb() {
     if (!pid.empty()) sh("kill " + pid + " 2>/dev/null");
+    if (lock >= 0) ::close(lock);
   }
 };
 
