@@ -18,6 +18,7 @@ class TransferStage : public Stage {
   bool serial() const override { return true; }
   FrameFormat configure(const FrameFormat& input) override { return input; }
   void process(FrameRecord& frame) override;
+  const DeformationTransfer& transfer() const { return transfer_; }
 
  private:
   DeformationTransfer transfer_;

@@ -2,6 +2,7 @@
 // beside them in the same run, since the host's speed drifts between runs.
 //   persona bench [all]: model build times, the puppet stages on one core, end-to-end mesh
 //                        runs on a 512x512 and a 1280x720 clip against an ffmpeg transcode;
+//   persona bench stages: only the puppet stages on one core;
 //   persona bench io:    `persona run --mode passthrough` against the same ffmpeg transcode,
 //                        then the latency the flow graph itself adds to a frame.
 #include <algorithm>
@@ -269,13 +270,7 @@ std::string cut(const std::string& clip, int frames, const fs::path& out) {
   return out.string();
 }
 
-void print_table(const json& j) {
-  std::printf("persona bench (load average %.2f at start, %.2f at end)\n",
-              j["load_average"]["start"].get<double>(), j["load_average"]["end"].get<double>());
-  for (const auto& [name, b] : j["build"].items())
-    std::printf("  build %-7s %6.1f s  %5.1f photos/s  (%d photos, detect %.1f s)\n", name.c_str(),
-                b["seconds"].get<double>(), b["photos_per_s"].get<double>(), b["photos"].get<int>(),
-                b["detect_seconds"].get<double>());
+void print_stages(const json& j) {
   const json& s = j["stages"];
   std::printf("  stages on one thread, %d frames of %s:\n", s["frames"].get<int>(),
               s["clip"].get<std::string>().c_str());
@@ -294,6 +289,16 @@ void print_table(const json& j) {
       "ms)\n",
       s["per_stage"]["render"]["median_ms"].get<double>(),
       j["targets"]["texture_render_ms"].get<double>(), p["texture_ms"].get<double>());
+}
+
+void print_table(const json& j) {
+  std::printf("persona bench (load average %.2f at start, %.2f at end)\n",
+              j["load_average"]["start"].get<double>(), j["load_average"]["end"].get<double>());
+  for (const auto& [name, b] : j["build"].items())
+    std::printf("  build %-7s %6.1f s  %5.1f photos/s  (%d photos, detect %.1f s)\n", name.c_str(),
+                b["seconds"].get<double>(), b["photos_per_s"].get<double>(), b["photos"].get<int>(),
+                b["detect_seconds"].get<double>());
+  print_stages(j);
   for (const auto& [name, r] : j["end_to_end"].items())
     std::printf(
         "  run --mode mesh %dx%d, %lld frames: %.1f fps, latency p50 %.1f p95 %.1f p99 "
@@ -305,10 +310,9 @@ void print_table(const json& j) {
         r["ratio_to_ffmpeg"].get<double>());
 }
 
-void bench_all(const AllOptions& o) {
-  const Config cfg = o.config.load();
-  const int quick_frames = static_cast<int>(cfg.integer("bench.quick_frames", 2, 100000));
-  const TempDir dir("bench");
+/// The figures every report starts with; the models not given are built and timed.
+json bench_start(const AllOptions& o, const Config& cfg, const TempDir& dir, fs::path& puppet,
+                 fs::path& driver_model) {
   json j;
   j["load_average"]["start"] = load_average();
   j["quick"] = o.quick;
@@ -319,7 +323,7 @@ void bench_all(const AllOptions& o) {
   // The Obama collection is the puppet, the AOC clip the driver (and, for the HD run, the
   // other way round); a model not given is built from the samples, and timed.
   j["build"] = json::object();
-  fs::path puppet = o.puppet, driver_model = o.driver_model;
+  puppet = o.puppet, driver_model = o.driver_model;
   if (puppet.empty()) {
     puppet = dir / "obama.persona";
     j["build"]["obama"] = bench_build("obama", samples_dir() / "obama", puppet, cfg);
@@ -328,6 +332,39 @@ void bench_all(const AllOptions& o) {
     driver_model = dir / "aoc.persona";
     j["build"]["aoc"] = bench_build("aoc", samples_dir() / "aoc/aoc.mp4", driver_model, cfg);
   }
+  return j;
+}
+
+void write_json(const AllOptions& o, const json& j) {
+  if (o.json_path.empty()) return;
+  std::ofstream f(o.json_path);
+  f << j.dump(2) << "\n";
+  if (!f) throw std::runtime_error(o.json_path.string() + ": cannot write the benchmark");
+}
+
+/// persona bench stages: the puppet stages on one thread only.
+void bench_stages_only(const AllOptions& o) {
+  const Config cfg = o.config.load();
+  const int quick_frames = static_cast<int>(cfg.integer("bench.quick_frames", 2, 100000));
+  const TempDir dir("bench");
+  fs::path puppet, driver_model;
+  json j = bench_start(o, cfg, dir, puppet, driver_model);
+  const std::string sd_clip = (samples_dir() / "aoc/aoc.mp4").string();
+  const std::string sd = o.quick ? cut(sd_clip, quick_frames, dir / "sd.mp4") : sd_clip;
+  j["stages"] = bench_stages(puppet, driver_model, sd, sd_clip, cfg);
+  j["load_average"]["end"] = load_average();
+  std::printf("persona bench stages (load average %.2f at start, %.2f at end)\n",
+              j["load_average"]["start"].get<double>(), j["load_average"]["end"].get<double>());
+  print_stages(j);
+  write_json(o, j);
+}
+
+void bench_all(const AllOptions& o) {
+  const Config cfg = o.config.load();
+  const int quick_frames = static_cast<int>(cfg.integer("bench.quick_frames", 2, 100000));
+  const TempDir dir("bench");
+  fs::path puppet, driver_model;
+  json j = bench_start(o, cfg, dir, puppet, driver_model);
 
   const std::string sd_clip = (samples_dir() / "aoc/aoc.mp4").string();
   const std::string hd_clip = (samples_dir() / "obama/clip01.mp4").string();
@@ -341,11 +378,7 @@ void bench_all(const AllOptions& o) {
   j["load_average"]["end"] = load_average();
 
   print_table(j);
-  if (!o.json_path.empty()) {
-    std::ofstream f(o.json_path);
-    f << j.dump(2) << "\n";
-    if (!f) throw std::runtime_error(o.json_path.string() + ": cannot write the benchmark");
-  }
+  write_json(o, j);
 }
 
 void add_all_options(CLI::App& cmd, AllOptions& o) {
@@ -372,6 +405,9 @@ void add_bench_command(CLI::App& app) {
   CLI::App* all = bench->add_subcommand("all", "Build times, stages on one core, mesh runs");
   add_all_options(*all, *a);
   all->callback([a] { bench_all(*a); });
+  CLI::App* stages = bench->add_subcommand("stages", "Only the puppet stages on one core");
+  add_all_options(*stages, *a);
+  stages->callback([a] { bench_stages_only(*a); });
   bench->callback([a, bench] {
     if (bench->get_subcommands().empty()) bench_all(*a);
   });

@@ -1,6 +1,7 @@
 #include "flow/driver_flow.hpp"
 
 #include <cmath>
+#include <stdexcept>
 
 #include <Eigen/Dense>
 #include <opencv2/imgproc.hpp>
@@ -16,6 +17,16 @@ DriverFlowParams DriverFlowParams::from_config(const Config& cfg) {
   p.alpha = cfg.real("driver_flow.alpha", 0.0, 1000.0);
   p.max_refinement_px = cfg.real("driver_flow.max_refinement_px", 0.0, 100.0);
   p.tps_lambda = cfg.real("tps.lambda", 0.0, 1e9);
+  p.tps_step = static_cast<int>(cfg.integer("driver_flow.tps_step", 1, 64));
+  p.dis_finest_scale = static_cast<int>(cfg.integer("driver_flow.dis_finest_scale", 0, 4));
+  p.dis_patch_size = static_cast<int>(cfg.integer("driver_flow.dis_patch_size", 4, 32));
+  p.dis_patch_stride = static_cast<int>(cfg.integer("driver_flow.dis_patch_stride", 1, 32));
+  p.dis_descent_iterations =
+      static_cast<int>(cfg.integer("driver_flow.dis_descent_iterations", 1, 100));
+  p.dis_refinement_iterations =
+      static_cast<int>(cfg.integer("driver_flow.dis_refinement_iterations", 0, 100));
+  if (p.dis_patch_stride > p.dis_patch_size)
+    throw std::runtime_error("config: driver_flow.dis_patch_stride must not exceed dis_patch_size");
   p.frontalize = FrontalizeParams::from_config(cfg);
   return p;
 }
@@ -69,6 +80,11 @@ DriverFlow::DriverFlow(const PersonaModel& driver, const DriverFlowParams& param
                                   driver.grid)),
       // DIS starts from the flow it is given when that has the image's size.
       dis_(cv::DISOpticalFlow::create(cv::DISOpticalFlow::PRESET_MEDIUM)) {
+  dis_->setFinestScale(params.dis_finest_scale);
+  dis_->setPatchSize(params.dis_patch_size);
+  dis_->setPatchStride(params.dis_patch_stride);
+  dis_->setGradientDescentIterations(params.dis_descent_iterations);
+  dis_->setVariationalRefinementIterations(params.dis_refinement_iterations);
   dis_->setVariationalRefinementAlpha(static_cast<float>(params.alpha));
   driver.mask.convertTo(weight_, CV_32F, 1.0 / 255);
   cv::GaussianBlur(weight_, weight_, cv::Size(0, 0), 3.0);
@@ -115,8 +131,8 @@ const DriverFlow::Result& DriverFlow::process(const cv::Mat& frame,
     mean.push_back(driver_.mean_fiducials[i]);
     now.push_back(invert_map(map, landmarks[i], driver_.mean_fiducials[i]));
   }
-  const cv::Mat2f init =
-      displacement_from_map(ThinPlateSpline(mean, now, params_.tps_lambda).map(grid.size()));
+  const cv::Mat2f init = displacement_from_map(
+      ThinPlateSpline(mean, now, params_.tps_lambda).map(grid.size(), params_.tps_step));
 
   r.flow = flow(r.frontal, r.visible, init);
   r.delta = lift_flow(r.flow, driver_.mean_depth, grid);

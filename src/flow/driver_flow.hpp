@@ -16,9 +16,15 @@
 namespace persona {
 
 struct DriverFlowParams {
-  double alpha = 20;             ///< smoothness of DIS's variational refinement
-  double max_refinement_px = 1;  ///< how far the dense flow may depart from the fiducials' TPS
-  double tps_lambda = 10;        ///< the initialising TPS (paper eq. 1)
+  double alpha = 20;                  ///< smoothness of DIS's variational refinement
+  double max_refinement_px = 1;       ///< how far the dense flow may depart from the fiducials' TPS
+  double tps_lambda = 10;             ///< the initialising TPS (paper eq. 1)
+  int tps_step = 4;                   ///< the TPS is evaluated exactly every tps_step grid px
+  int dis_finest_scale = 1;           ///< DIS: the finest pyramid level it computes (0 = full size)
+  int dis_patch_size = 8;             ///< DIS: patch side (px)
+  int dis_patch_stride = 4;           ///< DIS: patch spacing (px)
+  int dis_descent_iterations = 4;     ///< DIS: gradient descent iterations per patch
+  int dis_refinement_iterations = 5;  ///< DIS: variational refinement iterations per level
   FrontalizeParams frontalize;
 
   static DriverFlowParams from_config(const Config& cfg);

@@ -8,14 +8,33 @@
 
 namespace persona {
 
+/// Where a lookup at p reads in a row-major array of `size` with rows `stride` elements
+/// apart: the top-left neighbour and the fractions. One tap serves several arrays on the
+/// same grid (the per-pixel loops of the transfer read four at one position).
+struct BilinearTap {
+  int offset;  ///< element index of the top-left neighbour
+  int stride;  ///< elements from one row to the next
+  float fx, fy;
+};
+
+inline BilinearTap bilinear_tap(cv::Size size, int stride, cv::Point2f p) {
+  const float x = std::clamp(p.x, 0.f, size.width - 1.001f);
+  const float y = std::clamp(p.y, 0.f, size.height - 1.001f);
+  const int x0 = static_cast<int>(x), y0 = static_cast<int>(y);
+  return {y0 * stride + x0, stride, x - x0, y - y0};
+}
+
+template <class T>
+T bilinear(const T* data, const BilinearTap& t) {
+  const T* a = data + t.offset;
+  const T* b = a + t.stride;
+  return (1 - t.fy) * ((1 - t.fx) * a[0] + t.fx * a[1]) + t.fy * ((1 - t.fx) * b[0] + t.fx * b[1]);
+}
+
 template <class T>
 T bilinear(const cv::Mat_<T>& m, cv::Point2f p) {
-  const float x = std::clamp(p.x, 0.f, m.cols - 1.001f);
-  const float y = std::clamp(p.y, 0.f, m.rows - 1.001f);
-  const int x0 = static_cast<int>(x), y0 = static_cast<int>(y);
-  const float fx = x - x0, fy = y - y0;
-  return (1 - fy) * ((1 - fx) * m(y0, x0) + fx * m(y0, x0 + 1)) +
-         fy * ((1 - fx) * m(y0 + 1, x0) + fx * m(y0 + 1, x0 + 1));
+  const int stride = static_cast<int>(m.step / sizeof(T));
+  return bilinear(m[0], bilinear_tap(m.size(), stride, p));
 }
 
 }  // namespace persona

@@ -4,6 +4,8 @@
 #include <cassert>
 #include <cmath>
 
+#include <opencv2/imgproc.hpp>
+
 namespace persona {
 namespace {
 
@@ -36,14 +38,93 @@ double rof_huber_energy(const cv::Mat1f& f, const cv::Mat1f& g, const cv::Mat1b&
   return e;
 }
 
+namespace {
+
+struct Steps {
+  float tau, sigma, theta, dual_shrink, radius, inv_1_tau;
+};
+
+// The two row kernels of an iteration, the hot loops of a frame: runtime-dispatched to
+// AVX2 + FMA where the CPU has it (the shipped build targets baseline x86-64), branch-free
+// on the padded planes so that they vectorise.
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+#define PERSONA_DISPATCH __attribute__((target_clones("arch=x86-64-v3", "default")))
+#else
+#define PERSONA_DISPATCH
+#endif
+
+// Dual ascent: p = proj_{|p| <= weight}((p + sigma grad f_bar) / (1 + sigma delta)).
+PERSONA_DISPATCH void dual_row(const float* __restrict fb, const float* __restrict fd,
+                               const float* __restrict wx, const float* __restrict wy,
+                               float* __restrict qx, float* __restrict qy, int n, Steps k) {
+  const float r2 = k.radius * k.radius;
+  for (int x = 0; x < n; ++x) {
+    const float ax = (qx[x] + k.sigma * (fb[x + 1] - fb[x])) * k.dual_shrink * wx[x];
+    const float ay = (qy[x] + k.sigma * (fd[x] - fb[x])) * k.dual_shrink * wy[x];
+    const float s = k.radius / std::sqrt(std::max(ax * ax + ay * ay, r2));
+    qx[x] = ax * s;
+    qy[x] = ay * s;
+  }
+}
+
+// Primal descent with the proximal step of the data term; div p = -grad^T p. qx[-1] is the
+// left neighbour's (or the padding's) dual, qu the row above's.
+PERSONA_DISPATCH void primal_row(const float* __restrict qx, const float* __restrict qy,
+                                 const float* __restrict qu, const float* __restrict g,
+                                 const float* __restrict m, float* __restrict f,
+                                 float* __restrict fb, int n, Steps k) {
+  for (int x = 0; x < n; ++x) {
+    const float div = qx[x] - qx[x - 1] + qy[x] - qu[x];
+    const float step = (f[x] + k.tau * (div + g[x])) * k.inv_1_tau;
+    const float d = m[x] * (step - f[x]);
+    fb[x] = f[x] + d + k.theta * d;
+    f[x] += d;
+  }
+}
+
+// Iterations of Alg. 3 on the state's ROI until `max_iterations` or until an iteration
+// changes f by less than `tolerance` of |f|; returns the iterations run.
+int iterate(RofState& st, const cv::Mat1f& g, const Steps& k, int max_iterations,
+            double tolerance) {
+  const int x0 = st.roi.x, n = st.roi.width, y0 = st.roi.y, y1 = st.roi.y + st.roi.height;
+  // The change of an iteration is (f_bar - f) / theta: measured after the sweep, every few
+  // iterations, so that the sweeps stay free of reductions.
+  constexpr int kCheckEvery = 3;
+  const double tol2 = tolerance * tolerance * k.theta * k.theta;
+  for (int it = 0; it < max_iterations; ++it) {
+    for (int y = y0; y < y1; ++y)
+      dual_row(st.f_bar[y] + x0, st.f_bar[y + 1] + x0, st.ex[y] + x0, st.ey[y] + x0,
+               st.px[y + 1] + 1 + x0, st.py[y + 1] + 1 + x0, n, k);
+    for (int y = y0; y < y1; ++y)
+      primal_row(st.px[y + 1] + 1 + x0, st.py[y + 1] + 1 + x0, st.py[y] + 1 + x0, g[y] + x0,
+                 st.m[y] + x0, st.f[y] + x0, st.f_bar[y] + x0, n, k);
+    if (tolerance <= 0 || (it + 1) % kCheckEvery) continue;
+    double change = 0, size = 0;
+    for (int y = y0; y < y1; ++y) {
+      const float *f = st.f[y] + x0, *fb = st.f_bar[y] + x0, *m = st.m[y] + x0;
+      for (int x = 0; x < n; ++x) {
+        const double d = fb[x] - f[x];
+        change += d * d;
+        size += m[x] * double(f[x]) * f[x];
+      }
+    }
+    if (change <= tol2 * size) return it + 1;
+  }
+  return max_iterations;
+}
+
+}  // namespace
+
 const cv::Mat1f& rof_huber(const cv::Mat1f& g, const cv::Mat1b& mask, const RofParams& params,
                            RofState& state) {
   assert(g.size() == mask.size());
   const int W = g.cols, H = g.rows;
   if (state.f.size() != g.size()) {
     state.f = g.clone();
-    state.px = cv::Mat1f::zeros(g.size());
-    state.py = cv::Mat1f::zeros(g.size());
+    state.px = cv::Mat1f::zeros(H + 1, W + 1);
+    state.py = cv::Mat1f::zeros(H + 1, W + 1);
+    state.f_bar = cv::Mat1f::zeros(H + 1, W + 1);
+    state.mask.release();
   }
   if (state.mask.size() != mask.size() || cv::norm(state.mask, mask, cv::NORM_INF) != 0) {
     // Branch-free inner loops run over planes: edge weights and the data mask.
@@ -55,13 +136,29 @@ const cv::Mat1f& rof_huber(const cv::Mat1f& g, const cv::Mat1b& mask, const RofP
         state.ey(y, x) = edge_y(mask, y, x) ? 1.f : 0.f;
         state.m(y, x) = mask(y, x) ? 1.f : 0.f;
       }
-    state.px = state.px.mul(state.ex);
-    state.py = state.py.mul(state.ey);
+    const cv::Rect inner(1, 1, W, H);
+    state.px(inner) = state.px(inner).mul(state.ex);
+    state.py(inner) = state.py(inner).mul(state.ey);
+    state.roi = cv::boundingRect(mask);
   }
   cv::Mat1f& f = state.f;
-  g.copyTo(f, ~mask);
-  const cv::Mat1f &ex = state.ex, &ey = state.ey, &m = state.m;
-  cv::Mat1f &px = state.px, &py = state.py;
+  g.copyTo(f);
+  if (state.roi.empty()) {
+    state.iterations = 0;
+    return f;
+  }
+  // The warm start is the previous frame's dual field, with the primal that is optimal for it
+  // on this frame's data, f = g + div p (the data term's optimality condition): starting from
+  // the previous frame's f instead leaves 4-14 % (relative L2) after 30 iterations on
+  // samples/aoc, where the mouth moves between frames; this start leaves < 1 %. Outside the
+  // mask p is 0, so f = g there.
+  for (int y = state.roi.y; y < state.roi.y + state.roi.height; ++y) {
+    const float *qx = state.px[y + 1] + 1, *qy = state.py[y + 1] + 1, *qu = state.py[y] + 1;
+    float* fy = f[y];
+    for (int x = state.roi.x; x < state.roi.x + state.roi.width; ++x)
+      fy[x] += qx[x] - qx[x - 1] + qy[x] - qu[x];
+  }
+  f(state.roi).copyTo(state.f_bar(state.roi));
 
   // Alg. 3 of Chambolle & Pock: the data term is 1-strongly convex (gamma = 1) and the dual
   // of the Huber term (eps / weight)-strongly convex (delta); mu = 2 sqrt(gamma delta) / L
@@ -69,47 +166,14 @@ const cv::Mat1f& rof_huber(const cv::Mat1f& g, const cv::Mat1b& mask, const RofP
   const double lambda = std::max(params.weight, 1e-12);
   const double delta = params.epsilon / lambda;
   const double mu = 2 * std::sqrt(delta) / kL;
-  const float tau = static_cast<float>(mu / 2), sigma = static_cast<float>(mu / (2 * delta));
-  const float theta = static_cast<float>(1 / (1 + mu));
-  const float dual_shrink = static_cast<float>(1 / (1 + sigma * delta));
-  const float radius = static_cast<float>(lambda);
-  const float inv_1_tau = 1 / (1 + tau);
-
-  cv::Mat1f f_bar = f.clone();
-  std::vector<float> zero(W, 0.f);
-
-  for (int it = 0; it < params.iterations; ++it) {
-    // Dual ascent: p = proj_{|p| <= weight}((p + sigma grad f_bar) / (1 + sigma delta)).
-    for (int y = 0; y < H; ++y) {
-      const float* fb = f_bar[y];
-      const float* fd = y + 1 < H ? f_bar[y + 1] : fb;
-      const float *wx = ex[y], *wy = ey[y];
-      float *qx = px[y], *qy = py[y];
-      for (int x = 0; x < W; ++x) {
-        const float right = x + 1 < W ? fb[x + 1] : fb[x];
-        const float ax = (qx[x] + sigma * (right - fb[x])) * dual_shrink * wx[x];
-        const float ay = (qy[x] + sigma * (fd[x] - fb[x])) * dual_shrink * wy[x];
-        const float n2 = ax * ax + ay * ay;
-        const float s = n2 > radius * radius ? radius / std::sqrt(n2) : 1.f;
-        qx[x] = ax * s;
-        qy[x] = ay * s;
-      }
-    }
-    // Primal descent with the proximal step of the data term; div p = -grad^T p.
-    for (int y = 0; y < H; ++y) {
-      const float *qx = px[y], *qy = py[y];
-      const float* qu = y > 0 ? py[y - 1] : zero.data();
-      const float *gy = g[y], *my = m[y];
-      float *fy = f[y], *fby = f_bar[y];
-      for (int x = 0; x < W; ++x) {
-        const float div = qx[x] - (x > 0 ? qx[x - 1] : 0.f) + qy[x] - qu[x];
-        const float step = (fy[x] + tau * (div + gy[x])) * inv_1_tau;
-        const float next = my[x] * step + (1 - my[x]) * fy[x];
-        fby[x] = next + theta * (next - fy[x]);
-        fy[x] = next;
-      }
-    }
-  }
+  Steps k;
+  k.tau = static_cast<float>(mu / 2);
+  k.sigma = static_cast<float>(mu / (2 * delta));
+  k.theta = static_cast<float>(1 / (1 + mu));
+  k.dual_shrink = static_cast<float>(1 / (1 + k.sigma * delta));
+  k.radius = static_cast<float>(lambda);
+  k.inv_1_tau = 1 / (1 + k.tau);
+  state.iterations = iterate(state, g, k, params.iterations, params.tolerance);
   return f;
 }
 

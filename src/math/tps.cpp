@@ -164,29 +164,73 @@ cv::Point2f ThinPlateSpline::operator()(cv::Point2f p) const {
   return {static_cast<float>(rx), static_cast<float>(ry)};
 }
 
-cv::Mat2f ThinPlateSpline::map(cv::Size size) const {
+namespace {
+
+// 0, step, 2 step, ... and the last index n - 1.
+std::vector<int> nodes(int n, int step) {
+  std::vector<int> v;
+  for (int i = 0; i < n - 1; i += step) v.push_back(i);
+  v.push_back(n - 1);
+  return v;
+}
+
+}  // namespace
+
+cv::Mat2f ThinPlateSpline::map(cv::Size size, int step) const {
   if (size.width <= 0 || size.height <= 0)
     throw std::invalid_argument("thin-plate spline: map size " + std::to_string(size.width) + "x" +
                                 std::to_string(size.height) + " is empty");
+  if (step < 1) throw std::invalid_argument("thin-plate spline: map step must be >= 1");
+  if (size.width < 2 || size.height < 2) step = 1;  // no cell to interpolate in
   const int n = static_cast<int>(ctrl_.size());
+  const std::vector<int> nx = nodes(size.width, step), ny = nodes(size.height, step);
   // Structure of arrays for the vectorised row kernel.
-  std::vector<double> cx(n), cy(n), wx(n), wy(n), xs(size.width);
+  std::vector<double> cx(n), cy(n), wx(n), wy(n), xs(nx.begin(), nx.end());
   for (int k = 0; k < n; ++k)
     cx[k] = ctrl_[k].x, cy[k] = ctrl_[k].y, wx[k] = w_[k][0], wy[k] = w_[k][1];
-  for (int x = 0; x < size.width; ++x) xs[x] = x;
+  const int cols = static_cast<int>(nx.size());
+  // r exactly at the nodes (every pixel when step = 1).
+  cv::Mat2f exact(static_cast<int>(ny.size()), cols);
+  cv::parallel_for_(cv::Range(0, exact.rows), [&](const cv::Range& rows) {
+    std::vector<double> ax(cols), ay(cols);
+    for (int j = rows.start; j < rows.end; ++j) {
+      const double y = ny[j];
+      for (int i = 0; i < cols; ++i) {
+        ax[i] = affine_(0, 0) + affine_(1, 0) * xs[i] + affine_(2, 0) * y;
+        ay[i] = affine_(0, 1) + affine_(1, 1) * xs[i] + affine_(2, 1) * y;
+      }
+      add_radial_row(cx.data(), cy.data(), wx.data(), wy.data(), n, y, xs.data(), cols, ax.data(),
+                     ay.data());
+      auto* row = exact.ptr<cv::Vec2f>(j);
+      for (int i = 0; i < cols; ++i)
+        row[i] = {static_cast<float>(ax[i]), static_cast<float>(ay[i])};
+    }
+  });
+  if (step == 1) return exact;
+
+  // Bilinear between the nodes: each pixel's cell and weight, per column and per row.
+  std::vector<int> cell_x(size.width);
+  std::vector<float> wx1(size.width);
+  for (int x = 0, c = 0; x < size.width; ++x) {
+    while (c + 2 < cols && nx[c + 1] <= x) ++c;
+    cell_x[x] = c;
+    wx1[x] = float(x - nx[c]) / float(nx[c + 1] - nx[c]);
+  }
   cv::Mat2f out(size);
   cv::parallel_for_(cv::Range(0, size.height), [&](const cv::Range& rows) {
-    std::vector<double> ax(size.width), ay(size.width);
+    int c = 0;
     for (int y = rows.start; y < rows.end; ++y) {
-      for (int x = 0; x < size.width; ++x) {
-        ax[x] = affine_(0, 0) + affine_(1, 0) * x + affine_(2, 0) * y;
-        ay[x] = affine_(0, 1) + affine_(1, 1) * x + affine_(2, 1) * y;
-      }
-      add_radial_row(cx.data(), cy.data(), wx.data(), wy.data(), n, y, xs.data(), size.width,
-                     ax.data(), ay.data());
+      while (c + 2 < exact.rows && ny[c + 1] <= y) ++c;
+      const float wy1 = float(y - ny[c]) / float(ny[c + 1] - ny[c]);
+      const cv::Vec2f *top = exact.ptr<cv::Vec2f>(c), *bottom = exact.ptr<cv::Vec2f>(c + 1);
       auto* row = out.ptr<cv::Vec2f>(y);
-      for (int x = 0; x < size.width; ++x)
-        row[x] = {static_cast<float>(ax[x]), static_cast<float>(ay[x])};
+      for (int x = 0; x < size.width; ++x) {
+        const int i = cell_x[x];
+        const float a = wx1[x];
+        const cv::Vec2f t = (1 - a) * top[i] + a * top[i + 1];
+        const cv::Vec2f b = (1 - a) * bottom[i] + a * bottom[i + 1];
+        row[x] = (1 - wy1) * t + wy1 * b;
+      }
     }
   });
   return out;

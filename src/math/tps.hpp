@@ -25,9 +25,11 @@ class ThinPlateSpline {
 
   /// r(p), in double internally.
   cv::Point2f operator()(cv::Point2f p) const;
-  /// r at every pixel centre of a grid (x = column, y = row): a map for cv::remap.
-  /// Evaluated exactly at every pixel (no coarse grid), rows in parallel.
-  cv::Mat2f map(cv::Size size) const;
+  /// r at every pixel centre of a grid (x = column, y = row): a map for cv::remap, rows in
+  /// parallel. With step = 1, r is evaluated exactly at every pixel; with a larger step,
+  /// exactly at every step-th column and row and at the last ones (so the border is never
+  /// extrapolated), and bilinearly in between: r is smooth, and the cost falls by ~step^2.
+  cv::Mat2f map(cv::Size size, int step = 1) const;
   /// The bending energy w^T K w summed over both coordinates: the term that lambda
   /// multiplies in the objective (the integral of eq. 1 is 8 pi times it).
   double bending_energy() const;

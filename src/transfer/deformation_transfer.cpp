@@ -1,7 +1,9 @@
 #include "transfer/deformation_transfer.hpp"
 
 #include <algorithm>
+#include <cassert>
 #include <cmath>
+#include <limits>
 
 #include <opencv2/core/utility.hpp>
 
@@ -14,6 +16,7 @@ TransferParams TransferParams::from_config(const Config& cfg, const CanonicalGri
   p.rof.weight = cfg.real("transfer.rof_weight", 0.0, 1e3);
   p.rof.epsilon = cfg.real("transfer.rof_epsilon", 1e-6, 1e3);
   p.rof.iterations = static_cast<int>(cfg.integer("transfer.rof_iterations", 0, 10000));
+  p.rof.tolerance = cfg.real("transfer.rof_tolerance", 0.0, 1.0);
   p.px_per_cm = grid.px_per_cm;
   return p;
 }
@@ -38,6 +41,9 @@ GridSurface grid_surface(const cv::Mat1f& depth, const cv::Mat1b& mask, const Ca
       s.dv(v, u) = (s.points(v1, u) - s.points(v0, u)) / float(v1 - v0);
     }
   s.mask = mask.clone();
+  s.frames.resize(depth.total());
+  for (int v = 0; v < H; ++v)
+    for (int u = 0; u < W; ++u) s.frames[v * W + u] = {s.points(v, u), s.du(v, u), s.dv(v, u)};
   return s;
 }
 
@@ -52,70 +58,128 @@ cv::Vec3f surface_normal(const GridSurface& s, cv::Point2f p) {
   return cv::normalize(bilinear(s.normals, p));
 }
 
-SurfacePoint locate_on_surface(const GridSurface& s, const cv::Vec3f& q, cv::Point2f p) {
-  // Gauss-Newton on the tangential part of q - M(s, t): the foot point of q on the surface.
-  for (int it = 0; it < 8; ++it) {
-    const cv::Vec3f ms = bilinear(s.du, p), mt = bilinear(s.dv, p);
-    const cv::Vec3f r = q - bilinear(s.points, p);
-    const float a = ms.dot(ms), b = ms.dot(mt), c = mt.dot(mt);
-    const float det = a * c - b * b;
-    if (!(std::abs(det) > 1e-12f)) break;
-    const float rs = ms.dot(r), rt = mt.dot(r);
-    cv::Vec2f step((c * rs - b * rt) / det, (a * rt - b * rs) / det);
-    // A step of a few pixels at most: the motion of a face between frames is local.
-    const float n = std::sqrt(step.dot(step));
-    if (n > 3.f) step *= 3.f / n;
-    p += cv::Point2f(step[0], step[1]);
-    if (n < 1e-3f) break;
-  }
-  return {p, q - bilinear(s.points, p)};
+namespace {
+
+// The foot point need not be closer than this (grid px): f changes by at most as much, a
+// fifth of the Huber epsilon it is denoised with (0.05 px).
+constexpr float kFootTolerancePx = 0.01f;
+
+// The GN step at the tap's sample: the tangential part of r in the (du, dv) frame.
+inline cv::Vec2f tangential_step(const SurfaceFrame& m, const cv::Vec3f& r, bool& ok) {
+  const float a = m.du.dot(m.du), b = m.du.dot(m.dv), c = m.dv.dot(m.dv);
+  const float det = a * c - b * b;
+  ok = std::abs(det) > 1e-12f;
+  const float rs = m.du.dot(r), rt = m.dv.dot(r);
+  return ok ? cv::Vec2f((c * rs - b * rt) / det, (a * rt - b * rs) / det) : cv::Vec2f(0, 0);
 }
 
-cv::Matx33f rotation_between(const cv::Vec3f& a, const cv::Vec3f& b) {
-  const cv::Vec3f v = a.cross(b);
+inline cv::Vec3f unit(const cv::Vec3f& v) {
+  return v * (1 / std::sqrt(v.dot(v)));
+}
+
+// v rotated by the rotation taking unit a onto unit b (Rodrigues, without the matrix);
+// opposite normals have no meaningful frame and leave v as it is.
+inline cv::Vec3f rotate_between(const cv::Vec3f& a, const cv::Vec3f& b, const cv::Vec3f& v) {
   const float c = a.dot(b);
-  if (c < -0.999f) return cv::Matx33f::eye();  // opposite normals: no meaningful frame
-  const cv::Matx33f K(0, -v[2], v[1], v[2], 0, -v[0], -v[1], v[0], 0);
-  return cv::Matx33f::eye() + K + K * K * (1 / (1 + c));
+  if (c < -0.999f) return v;
+  const cv::Vec3f k = a.cross(b);
+  const cv::Vec3f kv = k.cross(v);
+  return v + kv + k.cross(kv) * (1 / (1 + c));
+}
+
+}  // namespace
+
+SurfacePoint locate_on_surface(const GridSurface& s, const cv::Vec3f& q, cv::Point2f p,
+                               cv::Vec3f* normal, BilinearTap* tap) {
+  // Gauss-Newton on the tangential part of q - M(s, t): the foot point of q on the surface.
+  const cv::Size size = s.points.size();
+  const SurfaceFrame* data = s.frames.data();
+  BilinearTap t{};
+  SurfaceFrame m{};
+  for (int it = 0; it < 8; ++it) {
+    t = bilinear_tap(size, size.width, p);
+    m = bilinear(data, t);
+    bool ok;
+    cv::Vec2f step = tangential_step(m, q - m.point, ok);
+    const float n = std::sqrt(step.dot(step));
+    // Converged where the sample was taken: the foot point is p, within the tolerance.
+    if (!ok || n < kFootTolerancePx) break;
+    // A step of a few pixels at most: the motion of a face between frames is local.
+    if (n > 3.f) step *= 3.f / n;
+    p += cv::Point2f(step[0], step[1]);
+    if (it == 7) t = bilinear_tap(size, size.width, p), m = bilinear(data, t);
+  }
+  if (normal) *normal = unit(bilinear(s.normals[0], t));
+  if (tap) *tap = t;
+  return {p, q - m.point};
 }
 
 DeformationTransfer::DeformationTransfer(GridSurface driver, GridSurface puppet,
                                          GridCorrespondence c, TransferParams params)
     : driver_(std::move(driver)), puppet_(std::move(puppet)), corr_(std::move(c)), params_(params) {
-  raw_ = cv::Mat1f::zeros(puppet_.points.size());
-  direction_ = cv::Mat3f::zeros(puppet_.points.size());
-  displacement_ = cv::Mat3f::zeros(puppet_.points.size());
+  const cv::Size size = puppet_.points.size();
+  raw_ = cv::Mat1f::zeros(size);
+  direction_ = cv::Mat3f::zeros(size);
+  displacement_ = cv::Mat3f::zeros(size);
+  foot_ = cv::Mat2f(size, cv::Vec2f::all(std::numeric_limits<float>::quiet_NaN()));
+  const cv::Size dsize = driver_.points.size();
+  for (int v = 0; v < size.height; ++v)
+    for (int u = 0; u < size.width; ++u) {
+      if (!puppet_.mask(v, u)) continue;
+      pixels_.push_back(v * size.width + u);
+      taps_.push_back(bilinear_tap(dsize, dsize.width, cv::Point2f(corr_.puppet_to_driver(v, u))));
+      driver_at_.push_back(bilinear(driver_.points[0], taps_.back()));
+    }
 }
 
 const cv::Mat3f& DeformationTransfer::process(const cv::Mat3f& delta) {
-  const int W = puppet_.points.cols, H = puppet_.points.rows;
+  assert(delta.size() == driver_.points.size() && delta.isContinuous());
   const float to_px = static_cast<float>(params_.px_per_cm);
-  cv::parallel_for_(cv::Range(0, H), [&](const cv::Range& rows) {
-    for (int v = rows.start; v < rows.end; ++v)
-      for (int u = 0; u < W; ++u) {
-        raw_(v, u) = 0;
-        direction_(v, u) = {0, 0, 0};
-        if (!puppet_.mask(v, u)) continue;
-        const cv::Point2f x(corr_.puppet_to_driver(v, u));
-        const cv::Vec3f d = bilinear(delta, x);
-        const float len = static_cast<float>(cv::norm(d));
-        if (len < 1e-6f) continue;
-        const cv::Vec3f q = bilinear(driver_.points, x) + d;
-        const SurfacePoint foot = locate_on_surface(driver_, q, x);
-        const cv::Point2f st = bilinear(corr_.driver_to_puppet, foot.position);
-        // What is left of q off the driver's surface goes along in the puppet's local frame.
-        const cv::Matx33f R =
-            rotation_between(surface_normal(driver_, foot.position), surface_normal(puppet_, st));
-        const cv::Vec3f target = bilinear(puppet_.points, st) + R * foot.offset;
-        const cv::Vec3f dir = d / len;
-        direction_(v, u) = dir;
-        // In grid pixels, the units of the paper's mesh and of its ROF parameters.
-        raw_(v, u) = dir.dot(target - puppet_.points(v, u)) * to_px;
+  const cv::Vec3f* D = delta[0];
+  const cv::Vec2f* F = corr_.driver_to_puppet[0];
+  const cv::Vec3f *P = puppet_.points[0], *PN = puppet_.normals[0];
+  const cv::Size psize = puppet_.points.size();
+  float* raw = raw_[0];
+  cv::Vec3f* dir_out = direction_[0];
+  cv::Vec2f* feet = foot_[0];
+  cv::parallel_for_(cv::Range(0, static_cast<int>(pixels_.size())), [&](const cv::Range& r) {
+    for (int k = r.start; k < r.end; ++k) {
+      const int i = pixels_[k];
+      raw[i] = 0;
+      dir_out[i] = {0, 0, 0};
+      const cv::Vec3f d = bilinear(D, taps_[k]);
+      const float len = std::sqrt(d.dot(d));
+      if (len < 1e-6f) {
+        feet[i] = cv::Vec2f::all(std::numeric_limits<float>::quiet_NaN());
+        continue;
       }
+      const cv::Vec3f q = driver_at_[k] + d;
+      // From the last frame's foot point: the face moves little between frames, so GN
+      // usually stops at its first sample there.
+      const BilinearTap& x = taps_[k];
+      const cv::Point2f start =
+          std::isnan(feet[i][0])
+              ? cv::Point2f(float(x.offset % x.stride) + x.fx, float(x.offset / x.stride) + x.fy)
+              : cv::Point2f(feet[i]);
+      cv::Vec3f n_driver;
+      BilinearTap foot_tap;
+      const SurfacePoint foot = locate_on_surface(driver_, q, start, &n_driver, &foot_tap);
+      feet[i] = foot.position;
+      const cv::Point2f st(bilinear(F, foot_tap));
+      const BilinearTap at = bilinear_tap(psize, psize.width, st);
+      // What is left of q off the driver's surface goes along in the puppet's local frame.
+      const cv::Vec3f target =
+          bilinear(P, at) + rotate_between(n_driver, unit(bilinear(PN, at)), foot.offset);
+      const cv::Vec3f dir = d * (1 / len);
+      dir_out[i] = dir;
+      // In grid pixels, the units of the paper's mesh and of its ROF parameters.
+      raw[i] = dir.dot(target - P[i]) * to_px;
+    }
   });
   const cv::Mat1f& f = rof_huber(raw_, puppet_.mask, params_.rof, rof_);
-  for (int v = 0; v < H; ++v)
-    for (int u = 0; u < W; ++u) displacement_(v, u) = direction_(v, u) * (f(v, u) / to_px);
+  const float* fs = f[0];
+  cv::Vec3f* out = displacement_[0];
+  for (int i : pixels_) out[i] = dir_out[i] * (fs[i] / to_px);
   raw_ /= to_px;
   return displacement_;
 }

@@ -13,13 +13,28 @@
 // magnitude adjustment for motion along the face.
 #pragma once
 
+#include <vector>
+
 #include <opencv2/core.hpp>
 
 #include "config/config.hpp"
 #include "face/canonical.hpp"
+#include "geometry/bilinear.hpp"
 #include "math/rof.hpp"
 
 namespace persona {
+
+/// One grid pixel of a surface as Gauss-Newton reads it, packed: one bilinear tap reads all
+/// three at a position.
+struct SurfaceFrame {
+  cv::Vec3f point, du, dv;
+};
+inline SurfaceFrame operator*(float w, const SurfaceFrame& s) {
+  return {w * s.point, w * s.du, w * s.dv};
+}
+inline SurfaceFrame operator+(const SurfaceFrame& a, const SurfaceFrame& b) {
+  return {a.point + b.point, a.du + b.du, a.dv + b.dv};
+}
 
 /// A mean mesh as images on its grid: vertex positions (cm), unit normals, and the tangents
 /// along grid columns and rows (central differences, cm per grid pixel).
@@ -28,6 +43,7 @@ struct GridSurface {
   cv::Mat3f normals;
   cv::Mat3f du, dv;
   cv::Mat1b mask;
+  std::vector<SurfaceFrame> frames;  ///< points, du and dv interleaved, row-major
 };
 
 GridSurface grid_surface(const cv::Mat1f& depth, const cv::Mat1b& mask, const CanonicalGrid& grid);
@@ -60,11 +76,21 @@ class DeformationTransfer {
 
   /// The last frame's raw magnitudes f (before denoising, cm), for tests and inspection.
   const cv::Mat1f& raw_magnitude() const { return raw_; }
+  /// The ROF solver's state after the last frame: f* in grid px, the iterations it took.
+  const RofState& rof() const { return rof_; }
+  const TransferParams& params() const { return params_; }
 
  private:
   GridSurface driver_, puppet_;
   GridCorrespondence corr_;
   TransferParams params_;
+  // Fixed per pair, for each puppet mask pixel x' (row-major index `pixels_[k]`): the tap
+  // of its driver position B(x') and the driver's mean mesh there.
+  std::vector<int> pixels_;
+  std::vector<BilinearTap> taps_;
+  std::vector<cv::Vec3f> driver_at_;
+  // The last frame's foot points (driver grid), NaN where there was none: GN starts there.
+  cv::Mat2f foot_;
   RofState rof_;
   cv::Mat1f raw_;
   cv::Mat3f direction_, displacement_;
@@ -80,7 +106,10 @@ struct SurfacePoint {
   cv::Vec3f offset;
 };
 
-/// Locates q on the surface by Gauss-Newton from `start` (grid position).
-SurfacePoint locate_on_surface(const GridSurface& s, const cv::Vec3f& q, cv::Point2f start);
+/// Locates q on the surface by Gauss-Newton from `start` (grid position), to within
+/// 0.01 grid px. `normal` (when given) receives the surface's unit normal at the foot point,
+/// `tap` the foot point's bilinear tap on the grid.
+SurfacePoint locate_on_surface(const GridSurface& s, const cv::Vec3f& q, cv::Point2f start,
+                               cv::Vec3f* normal = nullptr, BilinearTap* tap = nullptr);
 
 }  // namespace persona

@@ -89,6 +89,37 @@ TEST_CASE("TPS map() agrees with operator() at every pixel", "[tps]") {
   WARN("TPS map 194x244, 49 points: " << ms << " ms");
 }
 
+TEST_CASE("TPS map() on a coarse grid stays close to the exact map, borders included", "[tps]") {
+  // Fiducial motion of a few px, noisy, and the paper's lambda (measured here: mean 0.03 px,
+  // max 0.86 px next to a control point, border max 0.04 px; 0.27 ms against ~3 ms exact).
+  const auto src = scattered(49, 5), dst = perturbed(src, 3, 6);
+  const ThinPlateSpline r(src, dst, 10);
+  const cv::Size size(194, 244);
+  const cv::Mat2f exact = r.map(size);
+  const cv::Mat2f coarse = r.map(size, 4);
+  REQUIRE(coarse.size() == size);
+  double sum = 0, worst = 0, worst_border = 0;
+  for (int y = 0; y < size.height; ++y)
+    for (int x = 0; x < size.width; ++x) {
+      const double e = cv::norm(coarse(y, x) - exact(y, x));
+      sum += e;
+      worst = std::max(worst, e);
+      if (x == 0 || y == 0 || x == size.width - 1 || y == size.height - 1)
+        worst_border = std::max(worst_border, e);
+    }
+  const double mean = sum / size.area();
+  INFO("coarse (step 4) vs exact: mean " << mean << " px, max " << worst << " px, border max "
+                                         << worst_border << " px");
+  // Bilinear interpolation errs by ~step^2 / 8 |r''|: little on average, most next to a
+  // control point (phi'' grows like log d there); the border is interpolated, not extrapolated.
+  CHECK(mean < 0.05);
+  CHECK(worst < 1.0);
+  CHECK(worst_border < 0.1);
+  // The nodes themselves, the last row and column included, are exact.
+  CHECK(cv::norm(coarse(243, 193) - exact(243, 193)) < 1e-4);
+  CHECK(cv::norm(coarse(240, 192) - exact(240, 192)) < 1e-4);
+}
+
 TEST_CASE("TPS: larger lambda lowers the bending energy", "[tps]") {
   const auto src = scattered(49, 5), dst = perturbed(src, 5, 6);
   double prev = std::numeric_limits<double>::infinity();

@@ -49,12 +49,25 @@ TEST_CASE("puppet mesh: the Obama model's lips follow the AOC driver's",
   std::vector<double> yaw_error, roll_error, pitch_offset;
   const Pose to_driver = puppet_to_driver(puppet, driver);
   const cv::Point2f up = puppet.mean_fiducials[62], down = puppet.mean_fiducials[66];
-  std::vector<double> driver_open, puppet_open;
+  std::vector<double> driver_open, puppet_open, rof_error, rof_iterations;
   FrameRecord rec;
   for (cv::Mat img; reader.read(img); ++rec.index) {
     rec.image = img;
     for (Stage* s : std::initializer_list<Stage*>{&track, &pose, &flow, &transfer}) s->process(rec);
     REQUIRE(!rec.puppet_displacement.empty());
+    if (rec.index % 10 == 0) {
+      // The warm-started ROF of this frame against a fully converged solve of the same f.
+      const DeformationTransfer& t = transfer.transfer();
+      RofParams converged = t.params().rof;
+      converged.iterations = 3000;
+      converged.tolerance = 0;
+      RofState fresh;
+      const cv::Mat1f g = t.raw_magnitude() * t.params().px_per_cm;
+      const cv::Mat1f& ref = rof_huber(g, puppet.mask, converged, fresh);
+      rof_error.push_back(cv::norm(t.rof().f, ref, cv::NORM_L2, puppet.mask) /
+                          cv::norm(ref, cv::NORM_L2, puppet.mask));
+      rof_iterations.push_back(t.rof().iterations);
+    }
     const auto& l = rec.landmarks;
     const double iod = cv::norm(l[ibug::kRightEyeOuter] - l[ibug::kLeftEyeOuter]);
     driver_open.push_back(cv::norm(l[62] - l[66]) / iod);
@@ -78,6 +91,12 @@ TEST_CASE("puppet mesh: the Obama model's lips follow the AOC driver's",
     pitch_offset.push_back(hp.pitch - hd.pitch);
   }
   REQUIRE(driver_open.size() == 200);
+  // Issue 4: the per-frame ROF within 1 % (relative L2) of a fully converged solve.
+  const double worst_rof = *std::max_element(rof_error.begin(), rof_error.end());
+  INFO("ROF vs converged: worst relative L2 " << worst_rof << " over " << rof_error.size()
+                                              << " frames; mean iterations "
+                                              << cv::mean(rof_iterations)[0]);
+  CHECK(worst_rof < 0.01);
   const double r = eval::correlate(driver_open, puppet_open, 0).r;
   const auto [lo, hi] = std::minmax_element(puppet_open.begin(), puppet_open.end());
   INFO("inner-lip opening: driver vs puppet mesh Pearson " << r << "; puppet opening " << *lo
