@@ -6,7 +6,6 @@
 
 #include "eval/metrics.hpp"
 #include "face/canonical.hpp"
-#include "face/face_template.hpp"
 #include "face/landmarks.hpp"
 #include "filters/driver_flow.hpp"
 #include "filters/mesh_render.hpp"
@@ -36,17 +35,20 @@ TEST_CASE("puppet mesh: the Obama model's lips follow the AOC driver's",
   for (Stage* s : std::initializer_list<Stage*>{&track, &pose, &flow, &transfer}) s->configure(fmt);
 
   const cv::Mat3f mean = grid_surface(puppet.mean_depth, puppet.mask, puppet.grid).points;
-  // The yardstick for head pose, as persona eval uses it: PnP of 49 fiducials against the
-  // template, for the driver's landmarks and for the puppet's fiducials as rendered.
-  const FaceTemplate tmpl = load_face_template(data_dir() / "template");
-  const auto tmpl3d = lift(template_landmarks(tmpl, puppet.grid),
-                           template_shape(tmpl, puppet.grid).depth, puppet.grid);
+  // The yardstick for head pose, as persona eval uses it: PnP of each face's points against
+  // its own mean shape, the driver's landmarks against the driver model's, the puppet's
+  // fiducials as rendered against the puppet model's. One shape for both (the template) reads
+  // a difference of proportions as a nod: at the same frontal pose, the template fit reads
+  // the Obama model's fiducials at +0.8 deg of pitch and the AOC model's at -1.8 deg, which
+  // was the whole 2.6 deg pitch offset this test used to see.
   // Head pose from the points expression does not move (nose, eye corners): the mouth and
   // brows would read an open mouth or raised brows as a nod.
   const std::vector<int> rigid = {27, 28, 29, 30, 31, 32, 33, 34, 35, 36, 39, 42, 45};
-  std::vector<cv::Point3f> tmpl49;
-  for (int i : rigid) tmpl49.push_back(tmpl3d[i]);
-  std::vector<double> yaw_error, roll_error, pitch_offset;
+  const auto driver3d = lift(driver.mean_fiducials, driver.mean_depth, driver.grid);
+  const auto puppet3d = lift(puppet.mean_fiducials, puppet.mean_depth, puppet.grid);
+  std::vector<cv::Point3f> driver_rigid, puppet_rigid;
+  for (int i : rigid) driver_rigid.push_back(driver3d[i]), puppet_rigid.push_back(puppet3d[i]);
+  std::vector<double> yaw_error, roll_error, pitch_offset, rotation_error;
   const Pose to_driver = puppet_to_driver(puppet, driver);
   const cv::Point2f up = puppet.mean_fiducials[62], down = puppet.mean_fiducials[66];
   std::vector<double> driver_open, puppet_open, rof_error, rof_iterations;
@@ -83,8 +85,9 @@ TEST_CASE("puppet mesh: the Obama model's lips follow the AOC driver's",
       drawn.push_back(cv::Point2f(render_pose.project({v[0], v[1], v[2]}, rec.camera)));
       seen.push_back(l[i]);
     }
-    const Pose driver_pose = solve_pose(tmpl49, seen, rec.camera);
-    const Pose puppet_pose = solve_pose(tmpl49, drawn, rec.camera);
+    const Pose driver_pose = solve_pose(driver_rigid, seen, rec.camera);
+    const Pose puppet_pose = solve_pose(puppet_rigid, drawn, rec.camera);
+    rotation_error.push_back(rotation_difference_deg(driver_pose, puppet_pose));
     const HeadAngles hd = head_angles(driver_pose), hp = head_angles(puppet_pose);
     yaw_error.push_back(std::abs(hd.yaw - hp.yaw));
     roll_error.push_back(std::abs(hd.roll - hp.roll));
@@ -102,16 +105,16 @@ TEST_CASE("puppet mesh: the Obama model's lips follow the AOC driver's",
   INFO("inner-lip opening: driver vs puppet mesh Pearson " << r << "; puppet opening " << *lo
                                                            << " to " << *hi << " cm");
   CHECK(r > 0.8);
-  // The rendered head turns (yaw) and tilts (roll) with the driver's. Pitch is not asserted:
-  // this yardstick reads the two faces' different vertical proportions (nose length, eye to
-  // nose) as a nod, a constant offset of ~1-3 deg between two people (reported).
+  // The rendered head follows the driver's: each angle, and the whole rotation.
   auto median = [](std::vector<double> v) {
     std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
     return v[v.size() / 2];
   };
-  INFO("rendered head vs the driver's: median |yaw| error "
-       << median(yaw_error) << " deg, |roll| " << median(roll_error) << " deg; median pitch offset "
-       << median(pitch_offset) << " deg");
+  INFO("rendered head vs the driver's: median rotation error "
+       << median(rotation_error) << " deg; |yaw| " << median(yaw_error) << " deg, |roll| "
+       << median(roll_error) << " deg, pitch offset " << median(pitch_offset) << " deg");
+  CHECK(median(rotation_error) < 3.0);
   CHECK(median(yaw_error) < 3.0);
   CHECK(median(roll_error) < 3.0);
+  CHECK(std::abs(median(pitch_offset)) < 3.0);
 }
