@@ -27,6 +27,7 @@ TextureParams TextureParams::from_config(const Config& cfg) {
                ? TextureMode::expression
                : TextureMode::neutral;
   p.tps_lambda = cfg.real("tps.lambda", 0.0, 1e6);
+  p.tps_step = static_cast<int>(cfg.integer("texture.tps_step", 1, 32));
   p.visibility_erode_px = static_cast<int>(cfg.integer("texture.visibility_erode_px", 0, 50));
   return p;
 }

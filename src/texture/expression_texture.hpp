@@ -30,6 +30,7 @@ struct TextureParams {
   TextureMode mode = TextureMode::neutral;
   double tps_lambda = 10;       ///< eq. 1 smoothing of the expression mode's warp
   int visibility_erode_px = 4;  ///< grid px of each photo's visible rim left out
+  int tps_step = 4;             ///< grid px between the warp's exact TPS nodes (bilinear between)
 
   static TextureParams from_config(const Config& cfg);
 };
