@@ -1,5 +1,6 @@
 #include "io/media/demuxer.hpp"
 
+#include <algorithm>
 #include <cerrno>
 #include <cstdio>
 #include <stdexcept>
@@ -111,11 +112,38 @@ void Demuxer::check(int ret, const char* what) const {
   av_check(ret, url_, what);
 }
 
+void Demuxer::continue_timeline(AVPacket& p) {
+  if (p.dts == AV_NOPTS_VALUE) return;
+  if (static_cast<std::size_t>(p.stream_index) >= last_dts_.size()) {
+    // Sized on the first packet, and again for a stream that appears later.
+    last_dts_.resize(std::max<std::size_t>(ctx_->nb_streams, p.stream_index + 1), AV_NOPTS_VALUE);
+    last_step_.resize(last_dts_.size(), 0);
+  }
+  const AVRational tb = ctx_->streams[p.stream_index]->time_base;
+  std::int64_t dts = av_rescale_q(p.dts, tb, AV_TIME_BASE_Q) + offset_us_;
+  std::int64_t& last = last_dts_[p.stream_index];
+  if (last != AV_NOPTS_VALUE && dts < last) {
+    // Backwards: a restart. The new part begins where the latest stream ended.
+    offset_us_ += end_us_ - dts;
+    dts = end_us_;
+  }
+  const std::int64_t shift = av_rescale_q(offset_us_, AV_TIME_BASE_Q, tb);
+  p.dts += shift;
+  if (p.pts != AV_NOPTS_VALUE) p.pts += shift;
+  // A packet without a duration (video in MPEG-TS) lasts as long as the step before it.
+  std::int64_t& step = last_step_[p.stream_index];
+  if (last != AV_NOPTS_VALUE && dts > last) step = dts - last;
+  last = dts;
+  end_us_ = std::max(end_us_,
+                     dts + (p.duration > 0 ? av_rescale_q(p.duration, tb, AV_TIME_BASE_Q) : step));
+}
+
 bool Demuxer::read(AVPacket* packet) {
   waiting_since_ = std::chrono::steady_clock::now();
   const int ret = av_read_frame(ctx_, packet);
   if (ret >= 0) {
     if (packet->stream_index == video_index_) ++video_packets_;
+    if (ctx_->iformat->flags & AVFMT_TS_DISCONT) continue_timeline(*packet);
     return true;
   }
   if (ret == AVERROR_EXIT && !timed_out_) return false;

@@ -7,6 +7,7 @@
 #include <functional>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "io/media/libav.hpp"
 
@@ -33,6 +34,8 @@ class Demuxer {
 
   /// The next packet of any stream. False at the end of the input or once stopped; a
   /// truncated file just ends there. Throws on a read error or a timeout, naming the URL.
+  /// Where the format allows discontinuities (MPEG-TS) and a stream's timeline starts again
+  /// (streams joined end to end), every later packet is moved to continue it.
   bool read(AVPacket* packet);
   /// True once read() ended at damage (a file cut short) rather than at a proper end.
   bool truncated() const { return truncated_; }
@@ -46,6 +49,7 @@ class Demuxer {
   static int read_stdin(void* self, std::uint8_t* buffer, int size);
   /// Throws for `ret` < 0: the timeout's message once it expired, else libav's.
   void check(int ret, const char* what) const;
+  void continue_timeline(AVPacket& packet);
 
   std::string url_;
   std::unique_ptr<AVIOContext, AvioFree> stdin_io_;  // "-" only
@@ -56,6 +60,10 @@ class Demuxer {
   std::chrono::steady_clock::time_point waiting_since_;  // of the current open or read
   std::int64_t bytes_seen_ = 0;  // bytes read when waiting_since_ was last set
   bool timed_out_ = false;
+  std::vector<std::int64_t> last_dts_;   // per stream, microseconds, after offset_us_
+  std::vector<std::int64_t> last_step_;  // per stream, its last dts increase (microseconds)
+  std::int64_t end_us_ = 0;              // the latest dts + duration of any stream
+  std::int64_t offset_us_ = 0;           // added to every timestamp after a restart
   bool truncated_ = false;
   std::int64_t video_packets_ = 0;
 };

@@ -58,17 +58,10 @@ bool MediaInput::read(DecodedFrame& out) {
   ++frames_;
   to_bgr_.convert(*frame_, out.bgr);
   std::int64_t pts = frame_->best_effort_timestamp;
-  if (pts != AV_NOPTS_VALUE) pts += pts_offset_;
-  // Encoders need strictly increasing pts: a missing one follows at the nominal rate, a
-  // timeline that starts again (streams joined end to end) is continued, a repeated pts is
-  // nudged by a tick.
+  // Encoders need strictly increasing pts: a missing one follows at the nominal rate,
+  // a repeated one is nudged by a tick.
   if (last_pts_ != AV_NOPTS_VALUE) {
-    if (pts == AV_NOPTS_VALUE) {
-      pts = last_pts_ + frame_ticks_;
-    } else if (pts < last_pts_ - frame_ticks_) {
-      pts_offset_ += last_pts_ + frame_ticks_ - pts;
-      pts = last_pts_ + frame_ticks_;
-    }
+    if (pts == AV_NOPTS_VALUE) pts = last_pts_ + frame_ticks_;
     pts = std::max(pts, last_pts_ + 1);
   } else if (pts == AV_NOPTS_VALUE) {
     pts = 0;

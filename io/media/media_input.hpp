@@ -60,8 +60,7 @@ class MediaInput {
   bool size_change_noted_ = false;
   std::int64_t frames_ = 0;  // frames read so far
   std::int64_t last_pts_ = AV_NOPTS_VALUE;
-  std::int64_t pts_offset_ = 0;  // added to the stream's pts after its timeline restarted
-  std::int64_t frame_ticks_;     // one nominal frame in stream ticks, for missing pts
+  std::int64_t frame_ticks_;  // one nominal frame in stream ticks, for missing pts
 };
 
 }  // namespace persona::io

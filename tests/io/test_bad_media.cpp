@@ -80,12 +80,15 @@ TEST_CASE("bad media: bit flips in the data: every frame out, playable", "[integ
   passed(flipped, out, frames);
 }
 
-TEST_CASE("bad media: the frame size changes mid-stream: scaled to the first, said once",
+TEST_CASE("bad media: streams joined end to end, frame size changing: one timeline, scaled",
           "[integration]") {
   TempDir dir;
   const std::string a = dir / "a.ts", b = dir / "b.ts", joined = dir / "joined.ts",
                     out = dir / "out.mkv", b_scaled = dir / "b_scaled.mkv";
-  const std::string src = "-f lavfi -i testsrc2=size=320x240:rate=25 -frames:v 25 ";
+  // Each part with a second of audio: both parts' timestamps start at the same time.
+  const std::string src =
+      "-f lavfi -i testsrc2=size=320x240:rate=25 -f lavfi -i sine=duration=1 -frames:v 25 "
+      "-c:a aac ";
   make(src + "-c:v libx264 -preset ultrafast -f mpegts '" + a + "'");
   make(src + "-vf scale=160:120 -c:v libx264 -preset ultrafast -f mpegts '" + b + "'");
   REQUIRE(sh("cat '" + a + "' '" + b + "' > '" + joined + "'") == 0);
@@ -96,7 +99,9 @@ TEST_CASE("bad media: the frame size changes mid-stream: scaled to the first, sa
   REQUIRE(said.find("frame size changes", said.find("frame size changes") + 1) ==
           std::string::npos);
   REQUIRE(probe(out, "v:0", "width,height") == "320,240");
-  // The second half's timeline continues the first's (both parts start at the same pts).
+  // The second half's timeline continues the first's, audio with it (copied, every packet).
+  const std::string packets = "nb_read_packets -count_packets";
+  REQUIRE(probe(out, "a:0", packets) == probe(joined, "a:0", packets));
   const auto pts = video_pts(out);
   REQUIRE(pts.size() == 50);
   REQUIRE(std::stod(pts[49]) - std::stod(pts[0]) == Approx(49 / 25.0).margin(0.002));

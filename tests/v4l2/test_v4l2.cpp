@@ -252,6 +252,34 @@ TEST_CASE("persona run into v4l2loopback: a reader sees the clip's frames", "[v4
   REQUIRE(text.find(", dropped 0;") != std::string::npos);  // a file source never drops
 }
 
+TEST_CASE("a camera that stops delivering: a timeout, the frames before it written", "[v4l2]") {
+  select_webcam_input();
+  TempDir dir;
+  const std::string out = dir / "quiet.mp4", stats = dir / "quiet.json", log = dir / "run.log";
+  REQUIRE(sh("( '" + kExe + "' run -i /dev/video0 -o '" + out +
+             "' --video-size 640x360 --framerate 30 --set run.input_timeout_s=2 --stats '" + stats +
+             "'" + kFast + " > '" + log + "' 2>&1; echo \"rc=$?\" >> '" + log +
+             "' ) & echo $! > '" + dir / "pid" + "'; " + wait_for_output(out) + "sleep 2") == 0);
+  {
+    // vivid keeps every buffer it was given from now on: the camera goes quiet.
+    RawDevice cap("/dev/video0");
+    cap.set_control("Percentage of Dropped Buffers", 100);
+  }
+  REQUIRE(sh("pid=$(cat '" + dir / "pid" +
+             "'); for i in $(seq 600); do kill -0 $pid 2>/dev/null || break; sleep 0.2; done; "
+             "! kill -0 $pid 2>/dev/null") == 0);
+  RawDevice("/dev/video0").set_control("Percentage of Dropped Buffers", 0);
+  const std::string text = output_of("cat '" + log + "'");
+  INFO(text);
+  REQUIRE(text.find("persona: /dev/video0: no frame for 2 s; the input stalled "
+                    "(run.input_timeout_s)") != std::string::npos);
+  REQUIRE(text.find("rc=1") != std::string::npos);
+  const auto frames = video_pts(out).size();
+  REQUIRE(frames > 5);
+  REQUIRE(read_json(stats)["frames_out"] == frames);
+  REQUIRE(plays(out));
+}
+
 TEST_CASE("the output device vanishing mid-run: a clear error, the input stops, no hang",
           "[v4l2]") {
   TempDir dir;
@@ -263,7 +291,7 @@ TEST_CASE("the output device vanishing mid-run: a clear error, the input stops, 
   // Started once persona holds the device open; vivid is bound again afterwards for the
   // camera case below.
   const std::string err = output_of(
-      "timeout 300 '" + kExe + "' run -i '" + clip + "' -o /dev/video1 --stats '" + stats +
+      "'" + kExe + "' run -i '" + clip + "' -o /dev/video1 --stats '" + stats +
       "' 2>&1 & pid=$!; for i in $(seq 600); do ls -l /proc/$pid/fd 2>/dev/null | grep -q "
       "/dev/video1 && break; sleep 0.2; done; sleep 2; "
       "echo vivid.0 > /sys/bus/platform/drivers/vivid/unbind; wait $pid; echo \"rc=$?\"; "
