@@ -46,28 +46,51 @@ std::string content_key(const std::filesystem::path& file, const std::string& pa
   return key;
 }
 
-PersonaModel driver_model_from_video(const std::filesystem::path& video, const Config& cfg,
-                                     const std::function<void(const std::string&)>& status) {
-  const auto path = cache_dir() / ("driver-" + content_key(video, cfg.to_toml()) + ".persona");
-  if (std::filesystem::exists(path)) {
-    try {
-      return read_model(path);
-    } catch (const std::exception& e) {
-      if (status) status(std::string("ignoring a damaged cache entry: ") + e.what());
-    }
+std::filesystem::path driver_cache_path(const std::string& input, const Config& cfg) {
+  const std::string params = cfg.to_toml();
+  if (std::filesystem::is_regular_file(input))
+    return cache_dir() / ("driver-" + content_key(input, params) + ".persona");
+  const uLong name = crc32(0, reinterpret_cast<const Bytef*>(input.data()), input.size());
+  const uLong pcrc = crc32(0, reinterpret_cast<const Bytef*>(params.data()), params.size());
+  char key[64];
+  std::snprintf(key, sizeof key, "camera-%08lx%08lx", name, pcrc);
+  return cache_dir() / ("driver-" + std::string(key) + ".persona");
+}
+
+std::optional<PersonaModel> read_cached_model(const std::filesystem::path& path,
+                                              const StatusFn& status) {
+  if (!std::filesystem::exists(path)) return std::nullopt;
+  try {
+    return read_model(path);
+  } catch (const std::exception& e) {
+    if (status) status(std::string("ignoring a damaged cache entry: ") + e.what());
+    return std::nullopt;
   }
+}
+
+PersonaModel build_driver_model(const std::vector<CollectionPhoto>& photos, const Config& cfg,
+                                const std::string& what, const std::atomic<bool>* cancel) {
+  ModelBuilder builder(cfg);
+  tbb::parallel_for(0, static_cast<int>(photos.size()), [&](int i) {
+    if (!(cancel && *cancel)) builder.add_photo(i, photos[i].name, photos[i].bgr);
+  });
+  if (cancel && *cancel) throw std::runtime_error("the driver model's build was cancelled");
+  if (builder.accepted() == 0)
+    throw std::runtime_error(what + ": no usable face to build the driver's model from");
+  return builder.finish({}, cancel);
+}
+
+PersonaModel driver_model_from_video(const std::filesystem::path& video, const Config& cfg,
+                                     const StatusFn& status) {
+  const auto path = driver_cache_path(video.string(), cfg);
+  if (auto cached = read_cached_model(path, status)) return std::move(*cached);
   if (status)
     status("building the driver's model from " + video.string() + " (cached in " + path.string() +
            ")");
-  ModelBuilder builder(cfg);
   PhotoCollection collection({video}, CollectionParams::from_config(cfg));
   std::vector<CollectionPhoto> photos;
   while (auto p = collection.next()) photos.push_back(std::move(*p));
-  tbb::parallel_for(0, static_cast<int>(photos.size()),
-                    [&](int i) { builder.add_photo(i, photos[i].name, photos[i].bgr); });
-  if (builder.accepted() == 0)
-    throw std::runtime_error(video.string() + ": no usable face to build the driver's model from");
-  PersonaModel m = builder.finish({});
+  PersonaModel m = build_driver_model(photos, cfg, video.string());
   write_model(m, path);
   return m;
 }

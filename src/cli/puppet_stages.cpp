@@ -3,6 +3,7 @@
 #include <cstdio>
 #include <stdexcept>
 
+#include "filters/calibrate.hpp"
 #include "filters/driver_flow.hpp"
 #include "filters/mesh_render.hpp"
 #include "filters/pose.hpp"
@@ -42,27 +43,83 @@ std::unique_ptr<PuppetModels> load_puppet_models(const std::filesystem::path& pu
     throw std::runtime_error("this mode needs the puppet's model: --puppet MODEL");
   auto m = std::make_unique<PuppetModels>();
   m->puppet = io::read_model(puppet);
+  const io::StatusFn status = [](const std::string& line) {
+    std::fprintf(stderr, "persona run: %s\n", line.c_str());
+  };
   if (!driver_model.empty()) {
     if (std::filesystem::equivalent(puppet, driver_model))
       throw std::runtime_error(puppet.string() + ": given as both the puppet and the driver model");
     m->driver = io::read_model(driver_model);
   } else if (input.rfind("/dev/video", 0) == 0 || input == "-") {
-    throw std::runtime_error(input +
-                             ": a live or piped driver needs its model: --driver-model MODEL "
-                             "(build one with persona build)");
+    // A camera's model is cached by its name; a pipe's content is not known beforehand.
+    m->input = input;
+    if (input != "-") m->driver_cache = io::driver_cache_path(input, cfg);
+    auto cached =
+        m->driver_cache.empty() ? std::nullopt : io::read_cached_model(m->driver_cache, status);
+    if (cached) {
+      std::fprintf(
+          stderr,
+          "persona run: the driver model cached for %s (%s; delete it to calibrate again)\n",
+          input.c_str(), m->driver_cache.c_str());
+      m->driver = std::move(*cached);
+    } else {
+      m->calibrate = true;
+      m->calibration_wait = input == "-";
+      return m;
+    }
   } else {
-    m->driver = io::driver_model_from_video(input, cfg, [](const std::string& line) {
-      std::fprintf(stderr, "persona run: %s\n", line.c_str());
-    });
+    m->driver = io::driver_model_from_video(input, cfg, status);
   }
   if (m->driver.grid.size() != m->puppet.grid.size())
     throw std::runtime_error("the driver and puppet models are on different canonical grids");
   return m;
 }
 
+namespace {
+
+/// One calibrate stage that builds the driver's model from the first seconds of the input,
+/// then runs the puppet stages for it.
+std::vector<std::unique_ptr<Stage>> calibrating_stages(const std::string& mode,
+                                                       const PuppetModels& m, const Config& cfg) {
+  CalibrateParams params = CalibrateParams::from_config(cfg);
+  params.wait = m.calibration_wait;
+  auto build = [&m, mode, cfg, params](const std::vector<cv::Mat>& frames,
+                                       const std::atomic<bool>& cancel) {
+    std::vector<io::CollectionPhoto> photos;
+    for (size_t i = 0; i < frames.size(); ++i)
+      photos.push_back({m.input + "#" + std::to_string(i), frames[i]});
+    char what[64];
+    std::snprintf(what, sizeof what, "the first %g s", params.seconds);
+    // The puppet's pixels are shared, not copied (cv::Mat).
+    auto models = std::make_shared<PuppetModels>();
+    models->puppet = m.puppet;
+    models->driver = io::build_driver_model(photos, cfg, m.input + ": " + what, &cancel);
+    if (models->driver.grid.size() != models->puppet.grid.size())
+      throw std::runtime_error("the driver and puppet models are on different canonical grids");
+    if (!m.driver_cache.empty()) io::write_model(models->driver, m.driver_cache);
+    std::fprintf(stderr, "persona run: the driver's model is built%s%s\n",
+                 m.driver_cache.empty() ? "" : ", cached in ", m.driver_cache.c_str());
+    CalibrateStage::Built b;
+    b.stages = puppet_stages(mode, *models, cfg);
+    b.models = std::move(models);
+    return b;
+  };
+  // What the puppet stages emit (RenderStage::configure): side by side doubles the width.
+  auto format = [mode](FrameFormat f) {
+    if (mode == "side-by-side") f.width *= 2;
+    return f;
+  };
+  std::vector<std::unique_ptr<Stage>> stages;
+  stages.push_back(std::make_unique<CalibrateStage>(params, build, format));
+  return stages;
+}
+
+}  // namespace
+
 std::vector<std::unique_ptr<Stage>> puppet_stages(const std::string& mode, const PuppetModels& m,
                                                   const Config& cfg) {
   if (!is_puppet_mode(mode)) throw std::logic_error("not a puppet mode: " + mode);
+  if (m.calibrate) return calibrating_stages(mode, m, cfg);
   std::vector<std::unique_ptr<Stage>> stages;
   stages.push_back(std::make_unique<TrackStage>(TrackParams::from_config(cfg)));
   stages.push_back(std::make_unique<PoseStage>(m.driver, PoseParams::from_config(cfg)));

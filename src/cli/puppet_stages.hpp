@@ -17,6 +17,13 @@ namespace persona::cli {
 struct PuppetModels {
   PersonaModel puppet;
   PersonaModel driver;
+  /// No driver model yet (a camera or a pipe without --driver-model): it is built from the
+  /// input's first seconds (filters/calibrate.hpp) and written to `driver_cache` (unless
+  /// empty); a pipe's frames wait for it, a camera's keep flowing.
+  bool calibrate = false;
+  bool calibration_wait = false;
+  std::filesystem::path driver_cache;
+  std::string input;  ///< the driver input, for messages
 };
 
 /// Every value of --mode and run.mode.
@@ -30,8 +37,9 @@ std::string run_mode(const std::string& option, bool have_puppet, const Config& 
 bool is_puppet_mode(const std::string& mode);
 
 /// Loads the puppet, and the driver model from `driver_model`, or builds it from the driver
-/// video `input` (cached; a camera needs --driver-model). Refuses a driver model given as
-/// the puppet and models on different grids.
+/// video `input` (cached), or for a camera takes the cached one; otherwise (a camera seen
+/// for the first time, a pipe) the models are marked for calibration. Refuses a driver
+/// model given as the puppet and models on different grids.
 std::unique_ptr<PuppetModels> load_puppet_models(const std::filesystem::path& puppet,
                                                  const std::filesystem::path& driver_model,
                                                  const std::string& input, const Config& cfg);

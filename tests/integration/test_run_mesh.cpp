@@ -91,15 +91,53 @@ TEST_CASE("run --mode mesh: missing or misused models are refused before any out
                               " --driver-model " + obama));
   CHECK(r.exit_code == 1);
   CHECK_THAT(r.output, Contains("both the puppet and the driver model"));
-  r = run_command(
-      persona_cmd("run -i - " + out + " --mode mesh --puppet " + obama + " < " + kClip));
-  CHECK(r.exit_code == 1);
-  CHECK_THAT(r.output, Contains("needs its model: --driver-model"));
   std::ofstream(dir / "junk.persona") << "not a model";
   r = run_command(persona_cmd("run -i " + kClip + out + " --mode mesh --puppet " +
                               (dir / "junk.persona").string()));
   CHECK(r.exit_code == 1);
   CHECK_THAT(r.output, Contains("junk.persona: not a persona model"));
   CHECK_FALSE(fs::exists(dir / "out.mp4"));
+  fs::remove_all(dir);
+}
+
+TEST_CASE("run --mode mesh: a pipe without a driver model calibrates on its first seconds",
+          "[integration][run_mesh]") {
+  const fs::path dir = fresh_dir("calibrate");
+  const std::string out = (dir / "out.mp4").string();
+  // The clip as a stream: nothing of it is known before it flows.
+  const auto r = run_command("ffmpeg -nostdin -v error -i " + kClip + " -an -c:v ffv1 -f nut - | " +
+                             persona_cmd("run -i - -o " + out + " --mode mesh --puppet " +
+                                         (kModels / "obama.persona").string() + " --stats " +
+                                         (dir / "s.json").string()));
+  INFO(r.output);
+  // Not the exit status: persona run reports any pipe's end as "cut short" (exit 1), with or
+  // without calibration, a problem of the pipe input of its own.
+  CHECK_THAT(r.output, Contains("building the driver's model from 30 frames of the first 3 s"));
+  // run.calibration_seconds = 3 at 25 fps: the pipe's frames wait for the model after 75.
+  CHECK_THAT(r.output, Contains("calibrated; the puppet follows from frame 75"));
+  const auto stats = nlohmann::json::parse(std::ifstream(dir / "s.json"));
+  CHECK(stats["frames_out"] == 200);
+
+  io::VideoReader driver(kClip), result(out);
+  cv::Mat a, b;
+  double band_before = 0, face_before = 0, face_after = 0;
+  int i = 0;
+  for (; driver.read(a) && result.read(b); ++i) {
+    cv::Mat d;
+    cv::absdiff(a, b, d);
+    const double face = cv::mean(d(cv::Rect(206, 206, 100, 100)))[0];
+    if (i < 75) {
+      band_before += cv::mean(d(cv::Rect(0, 0, 512, 12)))[0] / 75;  // the overlay's band
+      face_before += face / 75;
+    } else {
+      face_after += face / 125;
+    }
+  }
+  CHECK(i == 200);
+  INFO("mean abs difference: overlay band " << band_before << ", face while calibrating "
+                                            << face_before << ", face after " << face_after);
+  CHECK(band_before > 30);  // "calibrating N s" on a darkened band
+  CHECK(face_before < 6);   // the driver herself meanwhile (x264 at crf 20: ~3.7 on her face)
+  CHECK(face_after > 20);   // then the puppet
   fs::remove_all(dir);
 }
