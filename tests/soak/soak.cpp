@@ -82,6 +82,7 @@ int main(int argc, char** argv) {
   CLI11_PARSE(app, argc, argv);
   if (warmup_s < 0) warmup_s = seconds / 4;
 
+  av_log_set_level(AV_LOG_FATAL);  // as persona run: x264's end-of-stream report is noise here
   try {
     const Config cfg = Config::load_default();
     const auto models = cli::load_puppet_models(puppet, driver_model, clip, cfg);
@@ -139,6 +140,7 @@ int main(int argc, char** argv) {
           std::this_thread::sleep_for(std::chrono::milliseconds(50));
         Window w;
         w.end_s = Seconds(FrameClock::now() - start).count();
+        if (done && w.end_s < (k - 0.5) * window_s) break;  // the drain after the source ended
         w.rss_mb = resident_mb();
         const std::lock_guard lock(mutex);
         w.frames_out = frames_out;
