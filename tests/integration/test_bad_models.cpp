@@ -66,3 +66,12 @@ TEST_CASE("bad config: run's keys refused by name: unknown, wrong type, out of r
   refused(dir.path, "--set run.input_timeout_s=-1", "run.input_timeout_s");
   refused(dir.path, "--set run.input_timeout_s=-1", "out of range");
 }
+
+TEST_CASE("bad output: a model is never renamed over a device", "[integration][bad_models]") {
+  const std::string stills = std::string(PERSONA_SAMPLES_DIR) + "/stills";
+  const CommandResult r = run_command(persona_cmd("build '" + stills + "' -o /dev/null"));
+  INFO(r.output);
+  CHECK(r.exit_code == 1);
+  CHECK_THAT(r.output, Contains("/dev/null: not a regular file; cannot write here"));
+  CHECK(fs::is_character_file("/dev/null"));
+}
