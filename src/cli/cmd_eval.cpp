@@ -324,14 +324,16 @@ void evaluate(EvalOptions o) {
   const long class_stride = std::max<long>(1, expected / driver_class_frames);
 
   const cv::Mat1b& mask = S.shape.mask;
-  // Each face is observed against its own person's shape when it is known: with one shape
-  // for everyone a difference of proportions reads as pose (the AOC clip driving the Obama
-  // model reads as 6.5 degrees of pitch against the template, 1 degree against the models).
-  // The output and the reference show the puppet; the driver shows the driver.
+  // With the driver's model given, each face is observed against its own person's shape:
+  // with one shape for everyone a difference of proportions reads as pose (the AOC clip
+  // driving the Obama model reads as 6.5 degrees of pitch against the template, 1 degree
+  // against the models). The output and the reference show the puppet. Without it, the
+  // template is everyone's yardstick: the same for both videos, so identical footage
+  // measures identical.
   const auto own_shape = [&](const PersonaModel& m) {
     return frontalization_shape(FaceShape{m.mean_depth, m.mask}, m.mean_fiducials, S.grid);
   };
-  const FrontalizationShape puppet_shape = own_shape(puppet);
+  const FrontalizationShape puppet_shape = driver_model ? own_shape(puppet) : S.frontal;
   const FrontalizationShape driver_shape = driver_model ? own_shape(*driver_model) : S.frontal;
   const std::array<const FrontalizationShape*, 3> shapes = {&driver_shape, &puppet_shape,
                                                             &puppet_shape};
