@@ -60,9 +60,9 @@ cv::Vec3f surface_normal(const GridSurface& s, cv::Point2f p) {
 
 namespace {
 
-// The foot point need not be closer than this (grid px): f changes by at most as much, a
-// fifth of the Huber epsilon it is denoised with (0.05 px).
-constexpr float kFootTolerancePx = 0.01f;
+// A Gauss-Newton step shorter than this (grid px) is taken on the tangent plane, without
+// sampling the surface again.
+constexpr float kLinearStepPx = 0.25f;
 
 // The GN step at the tap's sample: the tangential part of r in the (du, dv) frame.
 inline cv::Vec2f tangential_step(const SurfaceFrame& m, const cv::Vec3f& r, bool& ok) {
@@ -90,28 +90,33 @@ inline cv::Vec3f rotate_between(const cv::Vec3f& a, const cv::Vec3f& b, const cv
 }  // namespace
 
 SurfacePoint locate_on_surface(const GridSurface& s, const cv::Vec3f& q, cv::Point2f p,
-                               cv::Vec3f* normal, BilinearTap* tap) {
+                               BilinearTap* tap) {
   // Gauss-Newton on the tangential part of q - M(s, t): the foot point of q on the surface.
   const cv::Size size = s.points.size();
   const SurfaceFrame* data = s.frames.data();
-  BilinearTap t{};
-  SurfaceFrame m{};
+  cv::Vec3f r;
   for (int it = 0; it < 8; ++it) {
-    t = bilinear_tap(size, size.width, p);
-    m = bilinear(data, t);
+    const SurfaceFrame m = bilinear(data, bilinear_tap(size, size.width, p));
+    r = q - m.point;
     bool ok;
-    cv::Vec2f step = tangential_step(m, q - m.point, ok);
+    cv::Vec2f step = tangential_step(m, r, ok);
+    if (!ok) break;
     const float n = std::sqrt(step.dot(step));
-    // Converged where the sample was taken: the foot point is p, within the tolerance.
-    if (!ok || n < kFootTolerancePx) break;
+    if (n < kLinearStepPx || it == 7) {
+      // Small enough for the surface to be its tangent plane over the step: take it without
+      // another Gauss-Newton round (what is left is ~ step^2 x curvature, below 0.01 px on a
+      // face); the offset is read at the new position, so q = M(p) + offset stays exact.
+      p += cv::Point2f(step[0], step[1]);
+      const BilinearTap t = bilinear_tap(size, size.width, p);
+      if (tap) *tap = t;
+      return {p, q - bilinear(s.points[0], t)};
+    }
     // A step of a few pixels at most: the motion of a face between frames is local.
     if (n > 3.f) step *= 3.f / n;
     p += cv::Point2f(step[0], step[1]);
-    if (it == 7) t = bilinear_tap(size, size.width, p), m = bilinear(data, t);
   }
-  if (normal) *normal = unit(bilinear(s.normals[0], t));
-  if (tap) *tap = t;
-  return {p, q - m.point};
+  if (tap) *tap = bilinear_tap(size, size.width, p);
+  return {p, r};
 }
 
 DeformationTransfer::DeformationTransfer(GridSurface driver, GridSurface puppet,
@@ -123,6 +128,19 @@ DeformationTransfer::DeformationTransfer(GridSurface driver, GridSurface puppet,
   displacement_ = cv::Mat3f::zeros(size);
   foot_ = cv::Mat2f(size, cv::Vec2f::all(std::numeric_limits<float>::quiet_NaN()));
   const cv::Size dsize = driver_.points.size();
+  at_foot_.resize(dsize.area());
+  for (int v = 0; v < dsize.height; ++v)
+    for (int u = 0; u < dsize.width; ++u) {
+      const cv::Vec2f f = corr_.driver_to_puppet(v, u);
+      const cv::Vec3f n = driver_.normals(v, u);
+      at_foot_[v * dsize.width + u] = {f[0], f[1], n[0], n[1], n[2]};
+    }
+  puppet_pn_.resize(size.area());
+  for (int v = 0; v < size.height; ++v)
+    for (int u = 0; u < size.width; ++u) {
+      const cv::Vec3f p = puppet_.points(v, u), n = puppet_.normals(v, u);
+      puppet_pn_[v * size.width + u] = {p[0], p[1], p[2], n[0], n[1], n[2]};
+    }
   for (int v = 0; v < size.height; ++v)
     for (int u = 0; u < size.width; ++u) {
       if (!puppet_.mask(v, u)) continue;
@@ -136,8 +154,7 @@ const cv::Mat3f& DeformationTransfer::process(const cv::Mat3f& delta) {
   assert(delta.size() == driver_.points.size() && delta.isContinuous());
   const float to_px = static_cast<float>(params_.px_per_cm);
   const cv::Vec3f* D = delta[0];
-  const cv::Vec2f* F = corr_.driver_to_puppet[0];
-  const cv::Vec3f *P = puppet_.points[0], *PN = puppet_.normals[0];
+  const cv::Vec3f* P = puppet_.points[0];
   const cv::Size psize = puppet_.points.size();
   float* raw = raw_[0];
   cv::Vec3f* dir_out = direction_[0];
@@ -161,15 +178,17 @@ const cv::Mat3f& DeformationTransfer::process(const cv::Mat3f& delta) {
           std::isnan(feet[i][0])
               ? cv::Point2f(float(x.offset % x.stride) + x.fx, float(x.offset / x.stride) + x.fy)
               : cv::Point2f(feet[i]);
-      cv::Vec3f n_driver;
       BilinearTap foot_tap;
-      const SurfacePoint foot = locate_on_surface(driver_, q, start, &n_driver, &foot_tap);
+      const SurfacePoint foot = locate_on_surface(driver_, q, start, &foot_tap);
       feet[i] = foot.position;
-      const cv::Point2f st(bilinear(F, foot_tap));
-      const BilinearTap at = bilinear_tap(psize, psize.width, st);
+      // At the foot point: its puppet position F and the driver's normal, packed.
+      const cv::Vec<float, 5> fn = bilinear(at_foot_.data(), foot_tap);
+      const cv::Point2f st(fn[0], fn[1]);
+      const cv::Vec6f pn = bilinear(puppet_pn_.data(), bilinear_tap(psize, psize.width, st));
       // What is left of q off the driver's surface goes along in the puppet's local frame.
-      const cv::Vec3f target =
-          bilinear(P, at) + rotate_between(n_driver, unit(bilinear(PN, at)), foot.offset);
+      const cv::Vec3f target = cv::Vec3f(pn[0], pn[1], pn[2]) +
+                               rotate_between(unit(cv::Vec3f(fn[2], fn[3], fn[4])),
+                                              unit(cv::Vec3f(pn[3], pn[4], pn[5])), foot.offset);
       const cv::Vec3f dir = d * (1 / len);
       dir_out[i] = dir;
       // In grid pixels, the units of the paper's mesh and of its ROF parameters.

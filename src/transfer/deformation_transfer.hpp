@@ -89,6 +89,10 @@ class DeformationTransfer {
   std::vector<int> pixels_;
   std::vector<BilinearTap> taps_;
   std::vector<cv::Vec3f> driver_at_;
+  // On the driver grid, F and the driver's normal; on the puppet grid, its points and
+  // normals: what the loop reads at one position, packed.
+  std::vector<cv::Vec<float, 5>> at_foot_;
+  std::vector<cv::Vec6f> puppet_pn_;
   // The last frame's foot points (driver grid), NaN where there was none: GN starts there.
   cv::Mat2f foot_;
   RofState rof_;
@@ -106,10 +110,9 @@ struct SurfacePoint {
   cv::Vec3f offset;
 };
 
-/// Locates q on the surface by Gauss-Newton from `start` (grid position), to within
-/// 0.01 grid px. `normal` (when given) receives the surface's unit normal at the foot point,
-/// `tap` the foot point's bilinear tap on the grid.
+/// Locates q on the surface by Gauss-Newton from `start` (grid position); `tap` (when
+/// given) receives the foot point's bilinear tap on the grid.
 SurfacePoint locate_on_surface(const GridSurface& s, const cv::Vec3f& q, cv::Point2f start,
-                               cv::Vec3f* normal = nullptr, BilinearTap* tap = nullptr);
+                               BilinearTap* tap = nullptr);
 
 }  // namespace persona
