@@ -53,8 +53,9 @@ struct AllOptions {
 // The paper's seconds per frame on one core (issues 4, 5) and our targets.
 constexpr double kPaperMeshMs = 200, kPaperRofMs = 130, kPaperTextureMs = 340;
 constexpr double kTargetOnlineMs = 4, kTargetTextureRenderMs = 4;
-// The stages issue 4's target covers (ROF is inside transfer).
+// The stages issue 4's target covers (ROF is inside transfer), and issue 5's.
 const std::vector<std::string> kOnlineStages = {"track", "pose", "driver_flow", "transfer"};
+const std::vector<std::string> kTextureStages = {"texture", "render"};
 
 fs::path samples_dir() {
   return data_dir().parent_path() / "samples";
@@ -197,37 +198,43 @@ json bench_stages(const fs::path& puppet, const fs::path& driver_model, const st
   const tbb::global_control one_thread(tbb::global_control::max_allowed_parallelism, 1);
   const int cv_threads = cv::getNumThreads();
   cv::setNumThreads(1);
-  std::vector<std::unique_ptr<Stage>> stages = puppet_stages("mesh", *models, cfg);
+  std::vector<std::unique_ptr<Stage>> stages = puppet_stages("composite", *models, cfg);
   io::VideoReader reader(clip);
   FrameFormat format{reader.info().width, reader.info().height, reader.info().fps};
   for (auto& s : stages) format = s->configure(format);
   std::vector<std::vector<double>> ms(stages.size());
-  std::vector<double> online;
+  std::vector<double> online, textured;
+  const auto in = [](const std::vector<std::string>& names, const std::string& name) {
+    return std::count(names.begin(), names.end(), name) > 0;
+  };
   cv::Mat image;
   for (int i = 0; reader.read(image); ++i) {
     FrameRecord r;
     r.index = i;
     r.image = image;
     r.arrival = FrameClock::now();
-    double sum = 0;
+    double sum = 0, texture = 0;
     for (size_t k = 0; k < stages.size(); ++k) {
       const auto t0 = Clock::now();
       stages[k]->process(r);
       ms[k].push_back(1e3 * seconds_since(t0));
-      if (std::count(kOnlineStages.begin(), kOnlineStages.end(), stages[k]->name()))
-        sum += ms[k].back();
+      if (in(kOnlineStages, stages[k]->name())) sum += ms[k].back();
+      if (in(kTextureStages, stages[k]->name())) texture += ms[k].back();
     }
     online.push_back(sum);
+    textured.push_back(texture);
   }
   cv::setNumThreads(cv_threads);
   json j = {{"clip", label}, {"frames", online.size()}, {"threads", 1}};
   for (size_t k = 0; k < stages.size(); ++k) j["per_stage"][stages[k]->name()] = timing(ms[k]);
   j["online"] = timing(online);
   j["online"]["stages"] = kOnlineStages;
+  j["texture_render"] = timing(textured);
+  j["texture_render"]["stages"] = kTextureStages;
   return j;
 }
 
-/// (c, d) `persona run --mode mesh` end to end against the ffmpeg transcode of the clip.
+/// (c, d) `persona run` (composite) end to end against the ffmpeg transcode of the clip.
 json bench_run(const AllOptions& o, const Config& cfg, const std::string& clip,
                const std::string& label, const fs::path& puppet, const fs::path& driver_model,
                const TempDir& dir) {
@@ -238,7 +245,7 @@ json bench_run(const AllOptions& o, const Config& cfg, const std::string& clip,
   long frames = 0;
   const WallTimes t = alternate(
       ffmpeg_transcode(cfg, clip, out),
-      persona_command(o.config, "run --mode mesh -i " + quoted(clip) + " -o " + quoted(out) +
+      persona_command(o.config, "run --mode composite -i " + quoted(clip) + " -o " + quoted(out) +
                                     " --puppet " + quoted(puppet) + " --driver-model " +
                                     quoted(driver_model) + " --stats " + quoted(stats)),
       o.runs, [&] {
@@ -262,11 +269,14 @@ json bench_run(const AllOptions& o, const Config& cfg, const std::string& clip,
           {"ratio_to_ffmpeg", t.persona / t.ffmpeg}};
 }
 
-/// The first `frames` frames of `clip` (re-encoded: a cut must start on a decodable frame).
-std::string cut(const std::string& clip, int frames, const fs::path& out) {
-  seconds_of("ffmpeg -nostdin -v error -y -i " + quoted(clip) + " -frames:v " +
-             std::to_string(frames) + " -an -c:v libx264 -preset veryfast -crf 16 " +
-             quoted(out.string()));
+/// The first `frames` frames of `clip` (re-encoded: a cut must start on a decodable frame),
+/// all of them when `frames` is 0, through the ffmpeg filter `vf` when not empty.
+std::string cut(const std::string& clip, int frames, const fs::path& out,
+                const std::string& vf = "") {
+  seconds_of("ffmpeg -nostdin -v error -y -i " + quoted(clip) +
+             (frames > 0 ? " -frames:v " + std::to_string(frames) : std::string()) +
+             (vf.empty() ? std::string() : " -vf " + vf) +
+             " -an -c:v libx264 -preset veryfast -crf 16 " + quoted(out.string()));
   return out.string();
 }
 
@@ -285,9 +295,9 @@ void print_stages(const json& j) {
       j["targets"]["online_ms"].get<double>(), p["mesh_ms"].get<double>(),
       p["rof_ms"].get<double>());
   std::printf(
-      "    render median %.2f ms (texture + render target <= %.0f ms; paper texture %.0f "
+      "    texture+render  median %.2f ms  p99 %.2f ms  (target <= %.0f ms; paper texture %.0f "
       "ms)\n",
-      s["per_stage"]["render"]["median_ms"].get<double>(),
+      s["texture_render"]["median_ms"].get<double>(), s["texture_render"]["p99_ms"].get<double>(),
       j["targets"]["texture_render_ms"].get<double>(), p["texture_ms"].get<double>());
 }
 
@@ -301,7 +311,7 @@ void print_table(const json& j) {
   print_stages(j);
   for (const auto& [name, r] : j["end_to_end"].items())
     std::printf(
-        "  run --mode mesh %dx%d, %lld frames: %.1f fps, latency p50 %.1f p95 %.1f p99 "
+        "  run --mode composite %dx%d, %lld frames: %.1f fps, latency p50 %.1f p95 %.1f p99 "
         "%.1f ms; %.2f s vs ffmpeg %.2f s = %.2fx\n",
         r["width"].get<int>(), r["height"].get<int>(), r["frames"].get<long long>(),
         r["fps"].get<double>(), r["latency_ms"]["p50"].get<double>(),
@@ -370,10 +380,16 @@ void bench_all(const AllOptions& o) {
   const std::string hd_clip = (samples_dir() / "obama/clip01.mp4").string();
   const std::string sd = o.quick ? cut(sd_clip, quick_frames, dir / "sd.mp4") : sd_clip;
   const std::string hd = o.quick ? cut(hd_clip, quick_frames, dir / "hd.mp4") : hd_clip;
+  // Issue 5's 640x480 target: the AOC clip widened to 640x640 and cut to 4:3 (her face stays
+  // whole and undistorted).
+  const std::string vga =
+      cut(sd_clip, o.quick ? quick_frames : 0, dir / "vga.mp4", "scale=640:640,crop=640:480:0:60");
   std::fprintf(stderr, "persona bench: the puppet stages on one thread\n");
   j["stages"] = bench_stages(puppet, driver_model, sd, sd_clip, cfg);
-  std::fprintf(stderr, "persona bench: persona run --mode mesh against ffmpeg\n");
+  std::fprintf(stderr, "persona bench: persona run --mode composite against ffmpeg\n");
   j["end_to_end"]["sd"] = bench_run(o, cfg, sd, sd_clip, puppet, driver_model, dir);
+  j["end_to_end"]["vga"] =
+      bench_run(o, cfg, vga, sd_clip + " at 640x480", puppet, driver_model, dir);
   j["end_to_end"]["hd"] = bench_run(o, cfg, hd, hd_clip, driver_model, puppet, dir);
   j["load_average"]["end"] = load_average();
 

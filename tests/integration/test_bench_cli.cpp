@@ -35,12 +35,13 @@ TEST_CASE("persona bench --quick writes every documented figure", "[integration]
   CHECK(j["build"].empty());           // both models were given: nothing built, nothing timed
   CHECK(j["stages"]["frames"] == 20);  // bench.quick_frames
   CHECK(j["stages"]["threads"] == 1);
-  for (const char* stage : {"track", "pose", "driver_flow", "transfer", "render"}) {
+  for (const char* stage : {"track", "pose", "driver_flow", "transfer", "texture", "render"}) {
     INFO(stage);
     CHECK(j["stages"]["per_stage"][stage]["median_ms"].get<double>() > 0);
     CHECK(j["stages"]["per_stage"][stage]["p99_ms"].is_number());
   }
-  for (const char* clip : {"sd", "hd"}) {
+  CHECK(j["stages"]["texture_render"]["median_ms"].get<double>() > 0);
+  for (const char* clip : {"sd", "vga", "hd"}) {
     INFO(clip);
     const auto& e = j["end_to_end"][clip];
     CHECK(e["frames"] == 20);
@@ -50,4 +51,6 @@ TEST_CASE("persona bench --quick writes every documented figure", "[integration]
   }
   CHECK(j["end_to_end"]["hd"]["width"] == 1280);
   CHECK(j["end_to_end"]["sd"]["width"] == 512);
+  CHECK(j["end_to_end"]["vga"]["width"] == 640);
+  CHECK(j["end_to_end"]["vga"]["height"] == 480);
 }
