@@ -9,6 +9,7 @@
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
+#include <ctime>
 #include <filesystem>
 #include <fstream>
 #include <functional>
@@ -175,6 +176,20 @@ json timing(const std::vector<double>& ms) {
   return {{"median_ms", p.p50}, {"p99_ms", p.p99}};
 }
 
+/// Wall times, and the median of the thread's CPU time: on a host other work loads, the
+/// CPU time is what the stage itself costs on one core.
+json timing(const std::vector<double>& ms, const std::vector<double>& cpu_ms) {
+  json j = timing(ms);
+  j["cpu_median_ms"] = percentiles(cpu_ms).p50;
+  return j;
+}
+
+double thread_cpu_ms() {
+  timespec t{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+  return t.tv_sec * 1e3 + t.tv_nsec * 1e-6;
+}
+
 /// (a) A sample model built as `persona build` builds it (all cores), timed per stage.
 json bench_build(const std::string& name, const fs::path& input, const fs::path& out,
                  const Config& cfg) {
@@ -202,8 +217,8 @@ json bench_stages(const fs::path& puppet, const fs::path& driver_model, const st
   io::VideoReader reader(clip);
   FrameFormat format{reader.info().width, reader.info().height, reader.info().fps};
   for (auto& s : stages) format = s->configure(format);
-  std::vector<std::vector<double>> ms(stages.size());
-  std::vector<double> online, textured;
+  std::vector<std::vector<double>> ms(stages.size()), cpu(stages.size());
+  std::vector<double> online, textured, online_cpu, textured_cpu;
   const auto in = [](const std::vector<std::string>& names, const std::string& name) {
     return std::count(names.begin(), names.end(), name) > 0;
   };
@@ -213,23 +228,29 @@ json bench_stages(const fs::path& puppet, const fs::path& driver_model, const st
     r.index = i;
     r.image = image;
     r.arrival = FrameClock::now();
-    double sum = 0, texture = 0;
+    double sum = 0, texture = 0, sum_cpu = 0, texture_cpu = 0;
     for (size_t k = 0; k < stages.size(); ++k) {
       const auto t0 = Clock::now();
+      const double c0 = thread_cpu_ms();
       stages[k]->process(r);
+      cpu[k].push_back(thread_cpu_ms() - c0);
       ms[k].push_back(1e3 * seconds_since(t0));
-      if (in(kOnlineStages, stages[k]->name())) sum += ms[k].back();
-      if (in(kTextureStages, stages[k]->name())) texture += ms[k].back();
+      if (in(kOnlineStages, stages[k]->name())) sum += ms[k].back(), sum_cpu += cpu[k].back();
+      if (in(kTextureStages, stages[k]->name()))
+        texture += ms[k].back(), texture_cpu += cpu[k].back();
     }
     online.push_back(sum);
     textured.push_back(texture);
+    online_cpu.push_back(sum_cpu);
+    textured_cpu.push_back(texture_cpu);
   }
   cv::setNumThreads(cv_threads);
   json j = {{"clip", label}, {"frames", online.size()}, {"threads", 1}};
-  for (size_t k = 0; k < stages.size(); ++k) j["per_stage"][stages[k]->name()] = timing(ms[k]);
-  j["online"] = timing(online);
+  for (size_t k = 0; k < stages.size(); ++k)
+    j["per_stage"][stages[k]->name()] = timing(ms[k], cpu[k]);
+  j["online"] = timing(online, online_cpu);
   j["online"]["stages"] = kOnlineStages;
-  j["texture_render"] = timing(textured);
+  j["texture_render"] = timing(textured, textured_cpu);
   j["texture_render"]["stages"] = kTextureStages;
   return j;
 }
@@ -285,19 +306,21 @@ void print_stages(const json& j) {
   std::printf("  stages on one thread, %d frames of %s:\n", s["frames"].get<int>(),
               s["clip"].get<std::string>().c_str());
   for (const auto& [name, t] : s["per_stage"].items())
-    std::printf("    %-12s median %7.2f ms  p99 %7.2f ms\n", name.c_str(),
-                t["median_ms"].get<double>(), t["p99_ms"].get<double>());
+    std::printf("    %-12s median %7.2f ms  p99 %7.2f ms  (CPU %6.2f ms)\n", name.c_str(),
+                t["median_ms"].get<double>(), t["p99_ms"].get<double>(),
+                t["cpu_median_ms"].get<double>());
   const json& p = j["paper"];
   std::printf(
-      "    track+pose+driver_flow+transfer  median %.2f ms  p99 %.2f ms  (target <= %.0f "
-      "ms; paper %.0f ms, %.0f ms of it ROF)\n",
+      "    track+pose+driver_flow+transfer  median %.2f ms  p99 %.2f ms  CPU %.2f ms  (target <= "
+      "%.0f ms; paper %.0f ms, %.0f ms of it ROF)\n",
       s["online"]["median_ms"].get<double>(), s["online"]["p99_ms"].get<double>(),
-      j["targets"]["online_ms"].get<double>(), p["mesh_ms"].get<double>(),
-      p["rof_ms"].get<double>());
+      s["online"]["cpu_median_ms"].get<double>(), j["targets"]["online_ms"].get<double>(),
+      p["mesh_ms"].get<double>(), p["rof_ms"].get<double>());
   std::printf(
-      "    texture+render  median %.2f ms  p99 %.2f ms  (target <= %.0f ms; paper texture %.0f "
-      "ms)\n",
+      "    texture+render  median %.2f ms  p99 %.2f ms  CPU %.2f ms  (target <= %.0f ms; paper "
+      "texture %.0f ms)\n",
       s["texture_render"]["median_ms"].get<double>(), s["texture_render"]["p99_ms"].get<double>(),
+      s["texture_render"]["cpu_median_ms"].get<double>(),
       j["targets"]["texture_render_ms"].get<double>(), p["texture_ms"].get<double>());
 }
 
