@@ -23,7 +23,7 @@ struct RenderParams {
   OutputMode mode = OutputMode::composite;
   NoFacePolicy no_face = NoFacePolicy::hold;
   TextureMode texture = TextureMode::neutral;
-  int mesh_step = 2;                    ///< grid pixels between mesh vertices
+  int mesh_step = 3;                    ///< grid pixels between mesh vertices
   double mouth_stretch = 2.5;           ///< area ratio above which a mouth triangle is interior
   cv::Vec3f mouth_colour{35, 30, 55};   ///< BGR of the mouth interior
   cv::Vec3b background{128, 128, 128};  ///< `face` mode
