@@ -93,11 +93,10 @@ DriverFlow::DriverFlow(const PersonaModel& driver, const DriverFlowParams& param
 cv::Mat2f DriverFlow::flow(const cv::Mat1f& frontal, const cv::Mat1b& visible,
                            const cv::Mat2f& init) {
   result_.projection = relight(frontal, visible, driver_);
-  cv::Mat1b from, to;
-  result_.projection.convertTo(from, CV_8U);
-  frontal.convertTo(to, CV_8U);
+  result_.projection.convertTo(from8_, CV_8U);
+  frontal.convertTo(to8_, CV_8U);
   cv::Mat2f f = init.clone();
-  dis_->calc(from, to, f);
+  dis_->calc(from8_, to8_, f);
   // Where the frame did not see the face, only the fiducials know: keep the initial flow.
   const float cap = static_cast<float>(params_.max_refinement_px);
   for (int y = 0; y < f.rows; ++y)
@@ -115,13 +114,13 @@ const DriverFlow::Result& DriverFlow::process(const cv::Mat& frame,
                                               const Pose& pose, const Camera& camera) {
   const CanonicalGrid& grid = driver_.grid;
   Result& r = result_;
-  cv::Mat2f map;
+  cv::Mat2f& map = map_;
   frontal_map(pose, camera, frame.size(), shape_, grid, params_.frontalize, map, r.visible);
-  cv::Mat gray;
-  cv::cvtColor(frame, gray, cv::COLOR_BGR2GRAY);
-  cv::Mat1b g8;
-  cv::remap(gray, g8, map, cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
-  g8.convertTo(r.frontal, CV_32F);
+  // Warped first, then gray: the grid has a fraction of a frame's pixels (a 720p frame
+  // converted whole costs more than the warp).
+  cv::remap(frame, warped_, map, cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+  cv::cvtColor(warped_, gray8_, cv::COLOR_BGR2GRAY);
+  gray8_.convertTo(r.frontal, CV_32F);
 
   // The initial flow: the TPS taking the mean fiducials to where this frame's are on the grid.
   std::vector<cv::Point2f> mean;

@@ -65,6 +65,10 @@ class DriverFlow {
   FrontalizationShape shape_;
   cv::Ptr<cv::DISOpticalFlow> dis_;
   cv::Mat1f weight_;  // the face mask, feathered: flow is trusted inside the face
+  // Per-frame buffers, kept so a frame allocates none of them.
+  cv::Mat2f map_;
+  cv::Mat warped_;
+  cv::Mat1b gray8_, from8_, to8_;
   Result result_;
 };
 
