@@ -1,6 +1,7 @@
-// `persona run --mode mesh` on drivers that are hard to track: no face, two faces, a face cut
-// by the border, a head turned beyond the model, very dark and overexposed frames, a 1x1
-// picture. Every frame comes out, the output plays, and the puppet goes where it should.
+// `persona run` (composite, the puppet mode users run) on drivers that are hard to track: no
+// face, two faces, a face cut by the border, a head turned beyond the model, a hand over the
+// mouth, an extreme expression, very dark and overexposed frames, a 1x1 picture. Every frame
+// comes out, the output plays, and the puppet goes where it should.
 #include <catch2/catch.hpp>
 
 #include <opencv2/core.hpp>
@@ -34,7 +35,7 @@ std::string driver(const TempDir& dir, const std::string& name, const std::strin
 // playable, whatever the driver shows.
 std::string puppet(const std::string& in, const std::string& out, const std::string& extra = "") {
   const CommandResult r =
-      run_command(persona_cmd("run --mode mesh -i '" + in + "' -o '" + out + "' --puppet '" +
+      run_command(persona_cmd("run --mode composite -i '" + in + "' -o '" + out + "' --puppet '" +
                               (kModels / "obama.persona").string() + "' --driver-model '" +
                               (kModels / "aoc.persona").string() + "'" + extra));
   INFO(r.output);
@@ -122,6 +123,22 @@ TEST_CASE("bad faces: a head turned beyond the model falls back to the driver, u
                 "split[a][b];[a]crop=256:512:0:0,scale=64:512[l];[b]crop=256:512:256:0[r];[l]["
                 "r]hstack"),
          dir / "squeezed_out.mkv");
+}
+
+TEST_CASE("bad faces: a hand over the mouth, an extreme expression", "[integration][bad_faces]") {
+  TempDir dir;
+  const cv::Rect eyes(196, 190, 120, 50);
+  // A skin-coloured block over the mouth and chin, as a hand held there.
+  const std::string hand =
+      driver(dir, "hand", "drawbox=x=186:y=330:w=140:h=150:color=0x9070c0:t=fill");
+  puppet(hand, dir / "hand_out.mkv", kAsDriver);
+  // The mouth and chin stretched to 1.8x their height: a jaw opened far beyond the clip's.
+  const std::string wide =
+      driver(dir, "wide", "split[a][b];[b]crop=512:100:0:330,scale=512:180[m];[a][m]overlay=0:330");
+  puppet(wide, dir / "wide_out.mkv", kAsDriver);
+  // Both are still faces: the puppet is drawn over them (its eyes are not hers).
+  CHECK(difference(hand, dir / "hand_out.mkv", eyes) > 15);
+  CHECK(difference(wide, dir / "wide_out.mkv", eyes) > 15);
 }
 
 TEST_CASE("bad faces: very dark and overexposed frames", "[integration][bad_faces]") {
