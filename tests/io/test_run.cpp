@@ -317,12 +317,12 @@ TEST_CASE("SIGINT mid-run: a playable output whose frame count matches its stats
   // A slow preset keeps the run going well past the signal. The signal waits for the output's
   // temporary file: a background job ignores SIGINT until persona installs its handler, which
   // a slow start (a sanitizer build, a loaded machine) may not have done after a fixed delay.
-  const std::string cmd = run_cmd(
-      in, out,
-      "--set encode.preset=medium --stats '" + stats +
-          "' 2>/dev/null & pid=$!; for i in $(seq 600); do ls -A '" + dir.path.string() +
-          "' | grep -q '^\\.out\\.mp4\\.tmp-' && break; sleep 0.05; done; sleep 1; "
-          "kill -INT $pid; wait $pid");
+  const std::string cmd =
+      run_cmd(in, out,
+              "--set encode.preset=medium --stats '" + stats +
+                  "' 2>/dev/null & pid=$!; for i in $(seq 600); do ls -A '" + dir.path.string() +
+                  "' | grep -q '^\\.out\\.mp4\\.tmp-' && break; sleep 0.05; done; sleep 1; "
+                  "kill -INT $pid; wait $pid");
   REQUIRE(sh(cmd) == 0);
   const auto j = read_json(stats);
   const auto frames = video_pts(out).size();
