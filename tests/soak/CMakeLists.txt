@@ -1,4 +1,4 @@
-# The soak run (issue 7): persona_soak drives the mesh stages of `persona run` (compiled in
+# The soak run (issue 7): persona_soak drives the composite stages of `persona run` (compiled in
 # from src/cli/puppet_stages.cpp) with a synthetic 30 fps live source. ctest label "soak",
 # left out of the main run (-LE soak) and run by .ci/soak; PERSONA_SOAK_SECONDS sets its length.
 add_executable(persona_soak soak.cpp ${CMAKE_SOURCE_DIR}/src/cli/puppet_stages.cpp)

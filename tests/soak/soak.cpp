@@ -1,7 +1,7 @@
 // The soak run (issue 7): a synthetic live source at a fixed rate through the full puppet
-// graph of `persona run --mode mesh` (track, pose, driver_flow, transfer, render, encode)
-// under the live policy, for a bounded time. Every window it records the resident memory
-// and the latency percentiles of the frames written in it; at the end it prints the series,
+// graph of `persona run --mode composite` (track, pose, driver_flow, transfer, texture,
+// render, encode) under the live policy, for a bounded time. Every window it records the resident
+// memory and the latency percentiles of the frames written in it; at the end it prints the series,
 // writes it as JSON, and fails when the resident memory after the warm-up grew by more
 // than --max-growth percent. Latency depends on the machine's load, so it is reported,
 // not asserted.
@@ -91,7 +91,7 @@ int main(int argc, char** argv) {
     settings.policy = SourcePolicy::live;
     settings.max_in_flight = static_cast<int>(cfg.integer("run.max_in_flight", 1, 64));
     settings.source_name = "capture";
-    Pipeline pipeline(cli::puppet_stages("mesh", *models, cfg), settings);
+    Pipeline pipeline(cli::puppet_stages("composite", *models, cfg), settings);
     const FrameFormat out = pipeline.configure({loop[0].cols, loop[0].rows, fps});
 
     const std::filesystem::path video = std::filesystem::temp_directory_path() /
