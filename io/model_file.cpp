@@ -1,5 +1,8 @@
 #include "io/model_file.hpp"
 
+#include <cfloat>
+#include <climits>
+#include <cmath>
 #include <cstring>
 #include <fstream>
 #include <stdexcept>
@@ -61,11 +64,12 @@ class Reader {
   }
   cv::Mat get_mat(int type, int rows, int cols) {
     const auto t = get<std::int32_t>(), r = get<std::int32_t>(), c = get<std::int32_t>();
-    if (t != type || r != rows || c != cols)
+    if (t != type || r != rows || c != cols || r < 0 || c < 0)
       throw std::runtime_error(file_ + ": corrupt model (array of unexpected shape)");
-    cv::Mat m(r, c, t);
-    const size_t n = m.total() * m.elemSize();
+    // Checked against the payload before anything is allocated for it.
+    const size_t n = static_cast<size_t>(r) * static_cast<size_t>(c) * CV_ELEM_SIZE(t);
     need(n);
+    cv::Mat m(r, c, t);
     std::memcpy(m.data, buf_.data() + pos_, n);
     pos_ += n;
     return m;
@@ -85,6 +89,17 @@ class Reader {
 void put_points(Writer& w, const std::vector<cv::Point2f>& pts) {
   w.put<std::uint32_t>(pts.size());
   for (const auto& p : pts) w.put(p.x), w.put(p.y);
+}
+
+// Header numbers are range-checked before they are narrowed: nlohmann's get<int>() of 4e29
+// or a float of 1e300 is an undefined conversion, not an error.
+int header_int(const nlohmann::json& v, const std::string& file) {
+  if (v.is_number_unsigned() && v.get<std::uint64_t>() <= INT_MAX)
+    return static_cast<int>(v.get<std::uint64_t>());
+  if (v.is_number_integer() && !v.is_number_unsigned() && v.get<std::int64_t>() >= INT_MIN &&
+      v.get<std::int64_t>() <= INT_MAX)
+    return static_cast<int>(v.get<std::int64_t>());
+  throw std::runtime_error(file + ": corrupt model (header number " + v.dump() + " is not an int)");
 }
 
 std::vector<cv::Point2f> get_points(Reader& r, const std::string& file) {
@@ -234,26 +249,33 @@ PersonaModel read_model(const std::filesystem::path& path) {
     throw std::runtime_error(name + ": corrupt model (payload does not decompress)");
 
   PersonaModel m;
+  int rank = 0, photos = 0;
   try {
     const auto grid = header.at("grid");
-    m.grid.width = grid.at(0).get<int>();
-    m.grid.height = grid.at(1).get<int>();
+    m.grid.width = header_int(grid.at(0), name);
+    m.grid.height = header_int(grid.at(1), name);
     m.grid.px_per_cm = header.at("px_per_cm").get<double>();
     m.grid.origin_u = header.at("origin").at(0).get<double>();
     m.grid.origin_v = header.at("origin").at(1).get<double>();
-    m.singular_values = header.at("singular_values").get<std::vector<float>>();
+    for (const double s : header.at("singular_values").get<std::vector<double>>()) {
+      if (!(std::abs(s) <= FLT_MAX))
+        throw std::runtime_error(name + ": corrupt model (singular value " + std::to_string(s) +
+                                 ")");
+      m.singular_values.push_back(static_cast<float>(s));
+    }
     m.conditioning = header.at("conditioning").get<double>();
     m.shape_from_photos = header.at("shape_from_photos").get<double>();
     m.params = header.at("params").get<std::string>();
     for (auto& [reason, count] : header.at("rejected_by_reason").items())
-      m.rejected[reason] = count.get<int>();
+      m.rejected[reason] = header_int(count, name);
+    rank = header.contains("rank") ? header_int(header.at("rank"), name) : 0;
+    photos = header.contains("photos") ? header_int(header.at("photos"), name) : 0;
   } catch (const nlohmann::json::exception&) {
     throw std::runtime_error(name + ": corrupt model (header lacks a field)");
   }
   const int W = m.grid.width, H = m.grid.height;
   if (W < 1 || H < 1 || W > 4096 || H > 4096)
     throw std::runtime_error(name + ": corrupt model (grid size)");
-  const int rank = header.value("rank", 0);
   Reader r(raw, name);
   m.mask = r.get_mat(CV_8UC1, H, W);
   m.mean_depth = r.get_mat(CV_32FC1, H, W);
@@ -262,8 +284,7 @@ PersonaModel read_model(const std::filesystem::path& path) {
   m.appearance_basis = r.get_mat(CV_32FC1, rank, W * H);
   for (cv::Mat3b* a : {&m.average_frontal, &m.average_tps, &m.average_dense, &m.average_multiscale})
     *a = r.get_mat(CV_8UC3, H, W);
-  const auto photos = r.get<std::uint32_t>();
-  if (photos != header.value("photos", 0u))
+  if (r.get<std::uint32_t>() != static_cast<std::uint32_t>(photos) || photos < 0)
     throw std::runtime_error(name + ": corrupt model (photo count)");
   m.photos.resize(photos);
   for (auto& p : m.photos) {
