@@ -204,8 +204,11 @@ int main(int argc, char** argv) {
                .dump(1)
         << "\n";
     }
-    if (base <= 0 || peak <= 0) {
-      std::fprintf(stderr, "soak: the run is too short for a window after the warm-up\n");
+    // Memory is judged only with a window on each side of the warm-up (a run with
+    // --max-growth -1, such as the sanitizer one, only needs to end cleanly).
+    if (max_growth >= 0 && (base <= 0 || peak <= 0)) {
+      std::fprintf(stderr,
+                   "soak: the run is too short for a window within and one after the warm-up\n");
       return 1;
     }
     if (max_growth >= 0 && growth > max_growth) {
