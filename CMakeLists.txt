@@ -69,6 +69,6 @@ add_custom_target(demo
   COMMAND $<TARGET_FILE:persona> run -i ${CMAKE_SOURCE_DIR}/samples/aoc/aoc.mp4
           -o ${DEMO_DIR}/aoc_drives_obama.mp4 --mode side-by-side --puppet ${DEMO_DIR}/obama.persona
           --driver-model ${DEMO_DIR}/aoc.persona --stats ${DEMO_DIR}/aoc_drives_obama.json
-  COMMAND ${CMAKE_COMMAND} -E echo "demo: models, sheets, meshes and the puppet video (AOC | Obama) in ${DEMO_DIR}"
+  COMMAND ${CMAKE_COMMAND} -E echo "demo: models, sheets, meshes and the side-by-side puppet video in ${DEMO_DIR}"
   DEPENDS persona
   USES_TERMINAL)
