@@ -139,7 +139,8 @@ void RenderStage::mark_mouth_interior(const cv::Mat3f& deformed) {
 
 void RenderStage::draw(const FrameRecord& frame, cv::Mat3b& out) {
   const bool deform = params_.texture == TextureMode::neutral && !frame.puppet_displacement.empty();
-  const cv::Mat3f deformed = deform ? cv::Mat3f(base_ + frame.puppet_displacement) : base_;
+  if (deform) cv::add(base_, frame.puppet_displacement, deformed_);
+  const cv::Mat3f& deformed = deform ? deformed_ : base_;
   vertices_.resize(mesh_.vertices.size());
   uv_ = mesh_.grid_uv;
   for (size_t i = 0; i < mesh_.vertices.size(); ++i) {

@@ -50,7 +50,8 @@ class RenderStage : public Stage {
   const PersonaModel& puppet_;
   RenderParams params_;
   GridMesh mesh_;
-  cv::Mat3f base_;  // the puppet's mean mesh as grid points (cm)
+  cv::Mat3f base_;      // the puppet's mean mesh as grid points (cm)
+  cv::Mat3f deformed_;  // this frame's mesh as grid points (reused)
   Pose to_driver_;
   std::vector<int> mouth_triangles_;    // triangles of the mouth region
   std::vector<cv::Point> mouth_quads_;  // the grid quad of each (column, row in quads)

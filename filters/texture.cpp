@@ -6,12 +6,9 @@ namespace persona {
 
 TextureStage::TextureStage(const PersonaModel& puppet, const PersonaModel& driver,
                            const TextureParams& params)
-    : texture_(puppet, params) {
-  for (int i : kFiducialIndices) {
-    puppet_mean_.push_back(puppet.mean_fiducials[i]);
-    driver_mean_.push_back(driver.mean_fiducials[i]);
-  }
-}
+    : texture_(puppet, params),
+      puppet_mean_(fiducials49(puppet.mean_fiducials)),
+      driver_mean_(fiducials49(driver.mean_fiducials)) {}
 
 FrameFormat TextureStage::configure(const FrameFormat& input) {
   texture_.reset();

@@ -43,12 +43,6 @@ std::vector<cv::Point2f> target_fiducials(const std::vector<cv::Point2f>& puppet
 
 namespace {
 
-std::vector<cv::Point2f> fiducials49(const std::vector<cv::Point2f>& all68) {
-  std::vector<cv::Point2f> f;
-  for (int i : kFiducialIndices) f.push_back(all68[i]);
-  return f;
-}
-
 // The visibility of a photo at each pyramid level: its Gaussian pyramid (0-1), so a band
 // sees the mask at the resolution the band has. The rim of what the photo saw is eroded
 // first: there the face was seen at a grazing angle and its warp smears the texture.
@@ -138,17 +132,21 @@ ExpressionTexture::ExpressionTexture(const PersonaModel& model, const TexturePar
   }
   // Level 0: l^-beta is infinite, the uniform term alone: the (visible) average.
   blended_[0] = average_band_[0];
+  numerator_.resize(L);
+  denominator_.resize(L);
   scale_.assign(L, 1.0);
 }
 
-void ExpressionTexture::blend_level(int l, const std::vector<double>& k, cv::Mat3f& out) const {
+void ExpressionTexture::blend_level(int l, const std::vector<double>& k, cv::Mat& out) {
   // num = u S_w + sum_top s_i R_i band_i, den = u S_R + sum_top s_i R_i, all scaled by
   // scale_[l] so the largest coefficient is 1 (similarities can be 1e-30: keep floats sane).
   const double u = params_.weights.tau * std::pow(double(l), -params_.weights.beta);
   const float c = static_cast<float>(scale_[l]);
   const cv::Size size = uniform_response_[l].size();
-  cv::Mat3f num = uniform_weighted_[l] * double(c * u);
-  cv::Mat1f den = uniform_response_[l] * double(c * u);
+  cv::Mat3f& num = numerator_[l];
+  cv::Mat1f& den = denominator_[l];
+  uniform_weighted_[l].convertTo(num, CV_32F, c * u);
+  uniform_response_[l].convertTo(den, CV_32F, c * u);
   for (size_t j = 0; j < top_.size(); ++j) {
     const float kj = static_cast<float>(c * k[j]);
     if (kj == 0) continue;
@@ -161,7 +159,7 @@ void ExpressionTexture::blend_level(int l, const std::vector<double>& k, cv::Mat
     for (int p = 0; p < count; ++p) d[p] += kj * r[p];
     for (int p = 0; p < 3 * count; ++p) nu[p] += kj * w[p];
   }
-  out.create(size);
+  out.create(size, CV_32FC3);
   for (int y = 0; y < size.height; ++y) {
     const float* d = den.ptr<float>(y);
     const cv::Vec3f* nu = num.ptr<cv::Vec3f>(y);
@@ -199,9 +197,7 @@ const cv::Mat3f& ExpressionTexture::synthesize(const std::vector<cv::Point2f>& t
     const double u = params_.weights.tau * std::pow(double(l), -params_.weights.beta);
     const double top = std::max(u, k.empty() ? 0.0 : k[0]);
     scale_[l] = top > 0 ? 1 / top : 1;
-    cv::Mat3f out;
-    blend_level(l, k, out);
-    blended_[l] = out;
+    blend_level(l, k, blended_[l]);
   }
   cv::Mat3f collapsed = collapse_pyramid(blended_);
   if (params_.mode == TextureMode::neutral) {

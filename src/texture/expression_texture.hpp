@@ -69,7 +69,7 @@ class ExpressionTexture {
     cv::Mat1f response;  // R = L^alpha x visibility
     cv::Mat3f weighted;  // R x band
   };
-  void blend_level(int level, const std::vector<double>& k, cv::Mat3f& out) const;
+  void blend_level(int level, const std::vector<double>& k, cv::Mat& out);
 
   const PersonaModel& model_;
   TextureParams params_;
@@ -81,8 +81,10 @@ class ExpressionTexture {
   std::vector<std::vector<cv::Point2f>> photo49_;  // F^i
   std::vector<double> smoothed_;
   std::vector<int> top_;
-  std::vector<double> scale_;  // per level, the factor the last call's weights were scaled by
-  std::vector<cv::Mat> blended_;
+  std::vector<double> scale_;     // per level, the factor the last call's weights were scaled by
+  std::vector<cv::Mat> blended_;  // [level], CV_32FC3
+  std::vector<cv::Mat3f> numerator_;    // [level], per-frame scratch
+  std::vector<cv::Mat1f> denominator_;  // [level], per-frame scratch
   cv::Mat3f texture_, warped_;
 };
 

@@ -44,12 +44,6 @@ std::vector<cv::Point2f> landmarks(float expression, unsigned seed) {
   return f;
 }
 
-std::vector<cv::Point2f> fiducials(const std::vector<cv::Point2f>& all68) {
-  std::vector<cv::Point2f> f;
-  for (int i : kFiducialIndices) f.push_back(all68[i]);
-  return f;
-}
-
 // n photos, photo i with an expression offset growing with i; all visible.
 PersonaModel collection(int n) {
   PersonaModel m;
@@ -82,7 +76,7 @@ double psnr(const cv::Mat& a, const cv::Mat& b) {
 TEST_CASE("texture: with K = all photos the blend is exactly eq. 3", "[texture]") {
   const PersonaModel m = collection(12);
   ExpressionTexture tex(m, exact_params(12));
-  const auto target = fiducials(landmarks(4, 7));
+  const auto target = fiducials49(landmarks(4, 7));
   const cv::Mat3f ours = tex.synthesize(target).clone();
 
   std::vector<cv::Mat> photos;
@@ -91,7 +85,7 @@ TEST_CASE("texture: with K = all photos the blend is exactly eq. 3", "[texture]"
     cv::Mat3f x;
     p.texture.convertTo(x, CV_32F);
     photos.push_back(x);
-    f.push_back(fiducials(p.fiducials));
+    f.push_back(fiducials49(p.fiducials));
   }
   const cv::Mat reference = blend_multiscale(photos, f, target, 5, TextureParams{}.weights);
   CHECK(cv::norm(ours, reference, cv::NORM_INF) < 0.05);  // float rounding, 0-255 scale
@@ -101,7 +95,7 @@ TEST_CASE("texture: the photo with the target expression has the largest fine-le
           "[texture]") {
   const PersonaModel m = collection(10);
   ExpressionTexture tex(m, exact_params(10));
-  tex.synthesize(fiducials(m.photos[6].fiducials));
+  tex.synthesize(fiducials49(m.photos[6].fiducials));
   REQUIRE(tex.contributors().front() == 6);
   const int finest = TextureParams{}.levels - 1;
   std::vector<double> mean(10);
@@ -127,13 +121,13 @@ TEST_CASE("texture: a one-photo collection reproduces the photo", "[texture]") {
   ExpressionTexture tex(m, exact_params(8));
   cv::Mat3f expected;
   m.photos[0].texture.convertTo(expected, CV_32F);
-  CHECK(psnr(tex.synthesize(fiducials(landmarks(3, 7))), expected) > 45);
+  CHECK(psnr(tex.synthesize(fiducials49(landmarks(3, 7))), expected) > 45);
 }
 
 TEST_CASE("texture: top-K stays near the blend of the whole collection", "[texture]") {
   const PersonaModel m = collection(40);
   ExpressionTexture all(m, exact_params(40)), top(m, exact_params(8));
-  const auto target = fiducials(landmarks(20, 7));
+  const auto target = fiducials49(landmarks(20, 7));
   const cv::Mat3f a = all.synthesize(target).clone(), t = top.synthesize(target).clone();
   cv::Mat diff;
   cv::absdiff(a, t, diff);
@@ -148,7 +142,7 @@ TEST_CASE("texture: expression mode moves the blend to the target fiducials", "[
   ExpressionTexture tex(m, p);
   // The target is the mean moved 3 px right: the TPS is that translation, the texture
   // moves with it.
-  auto target = fiducials(m.mean_fiducials);
+  auto target = fiducials49(m.mean_fiducials);
   for (auto& f : target) f.x += 3;
   const cv::Mat3f out = tex.synthesize(target);
   cv::Mat3f photo;
@@ -160,7 +154,7 @@ TEST_CASE("texture: expression mode moves the blend to the target fiducials", "[
 
 TEST_CASE("texture: smoothing the weights damps a flickering target", "[texture]") {
   const PersonaModel m = collection(10);
-  const auto a = fiducials(m.photos[2].fiducials), b = fiducials(m.photos[7].fiducials);
+  const auto a = fiducials49(m.photos[2].fiducials), b = fiducials49(m.photos[7].fiducials);
   const auto flicker = [&](double smoothing) {
     TextureParams p = exact_params(10);
     p.smoothing = smoothing;
