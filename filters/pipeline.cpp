@@ -1,15 +1,18 @@
 #include "filters/pipeline.hpp"
 
+#include <algorithm>
 #include <atomic>
 #include <cassert>
 #include <condition_variable>
 #include <exception>
 #include <mutex>
+#include <optional>
 #include <semaphore>
 #include <thread>
 
 #include <oneapi/tbb/flow_graph.h>
 #include <oneapi/tbb/global_control.h>
+#include <oneapi/tbb/task_arena.h>
 
 namespace persona {
 namespace {
@@ -105,11 +108,17 @@ const RunStats& Pipeline::run(const FrameSource& source, const FrameSink& sink,
   std::counting_semaphore<> tokens(settings_.max_in_flight);
   const auto t_start = FrameClock::now();
 
-  // The feeder blocks on tokens outside the arena: give the graph as many worker
-  // threads as there are cores, not one fewer.
+  // The feeder blocks on tokens outside the graph, so the graph gets an arena of its own
+  // with a worker for every core: the calling thread's implicit arena keeps a slot for the
+  // caller, which never takes it, and left the graph one worker, every frame through every
+  // stage in turn (38 fps on 640x480 with 2 cores; 61 with two frames at once).
+  const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   oneapi::tbb::global_control workers(oneapi::tbb::global_control::max_allowed_parallelism,
-                                      std::thread::hardware_concurrency() + 1);
-  flow::graph g;
+                                      cores + 1);
+  oneapi::tbb::task_arena arena(cores, 0);
+  std::optional<flow::graph> graph;
+  arena.execute([&] { graph.emplace(); });  // a graph spawns its tasks where it was made
+  flow::graph& g = *graph;
   using Node = flow::function_node<RecordPtr, RecordPtr>;
   using Sequencer = flow::sequencer_node<RecordPtr>;
   std::vector<std::unique_ptr<flow::graph_node>> nodes;
