@@ -58,6 +58,62 @@ std::vector<std::unique_ptr<Stage>> stages_of(std::unique_ptr<Stage> a,
 
 }  // namespace
 
+// Two serial stages that meet: the second holds frame 0 until the first has started
+// frame 1, which only a graph running them on two threads at once lets happen.
+class Meeting {
+ public:
+  void first_started(std::int64_t index) {
+    if (index == 1) met_ = true;
+  }
+  /// false when the first stage never started frame 1 within the wait.
+  bool second_waits(std::int64_t index) {
+    if (index != 0) return true;
+    const auto until = std::chrono::steady_clock::now() + 10s;
+    while (!met_ && std::chrono::steady_clock::now() < until) std::this_thread::sleep_for(1ms);
+    return met_;
+  }
+
+ private:
+  std::atomic<bool> met_{false};
+};
+
+class MeetingStage final : public Stage {
+ public:
+  MeetingStage(Meeting& m, bool first, std::atomic<bool>& missed)
+      : m_(m), first_(first), missed_(missed) {}
+  std::string name() const override { return first_ ? "first" : "second"; }
+  bool serial() const override { return true; }
+  FrameFormat configure(const FrameFormat& in) override { return in; }
+  void process(FrameRecord& f) override {
+    if (first_)
+      m_.first_started(f.index);
+    else if (!m_.second_waits(f.index))
+      missed_ = true;
+  }
+
+ private:
+  Meeting& m_;
+  bool first_;
+  std::atomic<bool>& missed_;
+};
+
+TEST_CASE("file policy: serial stages work on different frames at the same time", "[pipeline]") {
+  if (std::thread::hardware_concurrency() < 2) {
+    WARN("one core: nothing can overlap, not tested");
+    return;
+  }
+  Meeting meeting;
+  std::atomic<bool> missed{false};
+  Pipeline p(stages_of(std::make_unique<MeetingStage>(meeting, true, missed),
+                       std::make_unique<MeetingStage>(meeting, false, missed)),
+             {SourcePolicy::file, 4, "decode", "encode"});
+  p.configure({64, 48, 25});
+  const RunStats& s = p.run(
+      counting_source(8), [](const FrameRecord&) {}, [] { return false; });
+  REQUIRE(s.frames_out == 8);
+  REQUIRE_FALSE(missed);
+}
+
 TEST_CASE("file policy: every frame comes out once, in order, through parallel stages",
           "[pipeline]") {
   Pipeline p(stages_of(std::make_unique<Sleeper>(200us, false, true),
