@@ -29,6 +29,9 @@ TextureParams TextureParams::from_config(const Config& cfg) {
   p.tps_lambda = cfg.real("tps.lambda", 0.0, 1e6);
   p.tps_step = static_cast<int>(cfg.integer("texture.tps_step", 1, 32));
   p.visibility_erode_px = static_cast<int>(cfg.integer("texture.visibility_erode_px", 0, 50));
+  // The render's triangles span mesh_step grid px from their corners, all inside the mask,
+  // and a bilinear lookup reads one texel further.
+  p.region_margin_px = static_cast<int>(cfg.integer("render.mesh_step", 1, 8)) + 1;
   return p;
 }
 
@@ -62,6 +65,24 @@ std::vector<cv::Mat1f> visibility_pyramid(const cv::Mat1b& visible, int levels, 
   return v;
 }
 
+// The pixels of each level the blend must compute for the finest level to be exact on
+// `needed`: pyrUp reads coarse pixels within 1 of half a fine pixel's position (reflected
+// at the borders, which stays within that reach).
+std::vector<cv::Mat1b> region_pyramid(const cv::Mat1b& needed, int levels) {
+  std::vector<cv::Mat1b> r(levels);
+  r[levels - 1] = needed;
+  const cv::Mat square = cv::getStructuringElement(cv::MORPH_RECT, {7, 7});
+  for (int l = levels - 1; l > 0; --l) {
+    cv::Mat1b grown;
+    cv::dilate(r[l], grown, square, {-1, -1}, 1, cv::BORDER_CONSTANT, 0);
+    const cv::Size coarse((r[l].cols + 1) / 2, (r[l].rows + 1) / 2);
+    r[l - 1].create(coarse);
+    for (int y = 0; y < coarse.height; ++y)
+      for (int x = 0; x < coarse.width; ++x) r[l - 1](y, x) = grown(2 * y, 2 * x);
+  }
+  return r;
+}
+
 }  // namespace
 
 ExpressionTexture::ExpressionTexture(const PersonaModel& model, const TextureParams& params)
@@ -70,9 +91,46 @@ ExpressionTexture::ExpressionTexture(const PersonaModel& model, const TexturePar
   if (n == 0) throw std::runtime_error("texture: the model holds no photos");
   if (params.levels < 1) throw std::invalid_argument("texture: levels must be >= 1");
   if (params.top_k < 1) throw std::invalid_argument("texture: top_k must be >= 1");
+  if (params.region_margin_px < 0)
+    throw std::invalid_argument("texture: region_margin_px must be >= 0");
   const int L = params.levels;
   mean49_ = fiducials49(model.mean_fiducials);
   for (const AlignedPhoto& p : model.photos) photo49_.push_back(fiducials49(p.fiducials));
+
+  // The region: the mask grown by the margin, every pixel without a mask; its runs per level.
+  const cv::Size grid = model.photos[0].texture.size();
+  cv::Mat1b needed(grid, 255);
+  if (!model.mask.empty()) {
+    if (model.mask.size() != grid)
+      throw std::runtime_error("texture: the model's mask and photos differ in size");
+    const int m = params.region_margin_px;
+    cv::dilate(model.mask, needed,
+               cv::getStructuringElement(cv::MORPH_RECT, {2 * m + 1, 2 * m + 1}), {-1, -1}, 1,
+               cv::BORDER_CONSTANT, 0);
+  }
+  const std::vector<cv::Mat1b> region = region_pyramid(needed, L);
+  runs_.resize(L);
+  for (int l = 1; l < L; ++l)
+    for (int y = 0; y < region[l].rows; ++y)
+      for (int x = 0; x < region[l].cols;) {
+        if (!region[l](y, x)) {
+          ++x;
+          continue;
+        }
+        const int x0 = x;
+        while (x < region[l].cols && region[l](y, x)) ++x;
+        runs_[l].push_back({y, x0, x});
+      }
+  // Packs an image's region pixels of level l, in run order.
+  const auto pack = [&](int l, const auto& value) {
+    Packed out;
+    for (const Run& r : runs_[l])
+      for (int x = r.x0; x < r.x1; ++x) {
+        const cv::Vec4f v = value(r.y, x);
+        out.insert(out.end(), v.val, v.val + 4);
+      }
+    return out;
+  };
 
   bands_.resize(n);
   std::vector<std::vector<cv::Mat>> pyramids(n);
@@ -87,25 +145,28 @@ ExpressionTexture::ExpressionTexture(const PersonaModel& model, const TexturePar
       vis[i] = visibility_pyramid(model.photos[i].visible, L, params.visibility_erode_px);
       bands_[i].resize(L);
       for (int l = 1; l < L; ++l) {
-        Band& b = bands_[i][l];
+        cv::Mat1f response;
         if (params.weights.alpha == 1)
-          b.response = one.responses[0][l].clone();
+          response = one.responses[0][l];
         else
-          cv::pow(one.responses[0][l], params.weights.alpha, b.response);
-        b.response = b.response.mul(vis[i][l]);
-        cv::Mat3f r3;
-        cv::merge(std::vector<cv::Mat>(3, b.response), r3);
-        b.weighted = r3.mul(pyramids[i][l]);
+          cv::pow(one.responses[0][l], params.weights.alpha, response);
+        const cv::Mat1f R = response.mul(vis[i][l]);
+        const cv::Mat3f band = pyramids[i][l];
+        bands_[i][l] = pack(l, [&](int y, int x) {
+          const cv::Vec3f w = R(y, x) * band(y, x);
+          return cv::Vec4f(w[0], w[1], w[2], R(y, x));
+        });
       }
     }
   });
 
   // Sums over the collection: the uniform term of every level, the level-0 average and the
   // visibility-weighted mean band (used where no photo has any weight).
-  uniform_response_.resize(L);
-  uniform_weighted_.resize(L);
+  uniform_.resize(L);
   average_band_.resize(L);
   blended_.resize(L);
+  collapsing_.resize(L);
+  upsampled_.resize(L);
   for (int l = 0; l < L; ++l) {
     const cv::Size size = pyramids[0][l].size();
     cv::Mat1f vsum(size, 0.f);
@@ -122,50 +183,52 @@ ExpressionTexture::ExpressionTexture(const PersonaModel& model, const TexturePar
       for (int x = 0; x < size.width; ++x)
         avg(y, x) = vsum(y, x) > 1e-3f ? band_sum(y, x) / vsum(y, x) : plain(y, x) / float(n);
     average_band_[l] = avg;
+    // Outside the region the blend stays the mean band; level 0 is the mean band (l^-beta
+    // is infinite there: the uniform term alone).
+    blended_[l] = avg.clone();
     if (l == 0) continue;
-    uniform_response_[l] = cv::Mat1f(size, 0.f);
-    uniform_weighted_[l] = cv::Mat3f(size, cv::Vec3f(0, 0, 0));
-    for (size_t i = 0; i < n; ++i) {
-      uniform_response_[l] += bands_[i][l].response;
-      uniform_weighted_[l] += bands_[i][l].weighted;
-    }
+    uniform_[l].assign(bands_[0][l].size(), 0.f);
+    for (size_t i = 0; i < n; ++i)
+      for (size_t q = 0; q < uniform_[l].size(); ++q) uniform_[l][q] += bands_[i][l][q];
   }
-  // Level 0: l^-beta is infinite, the uniform term alone: the (visible) average.
-  blended_[0] = average_band_[0];
-  numerator_.resize(L);
-  denominator_.resize(L);
   scale_.assign(L, 1.0);
 }
 
-void ExpressionTexture::blend_level(int l, const std::vector<double>& k, cv::Mat& out) {
-  // num = u S_w + sum_top s_i R_i band_i, den = u S_R + sum_top s_i R_i, all scaled by
-  // scale_[l] so the largest coefficient is 1 (similarities can be 1e-30: keep floats sane).
+void ExpressionTexture::blend_level(int l, const std::vector<double>& k) {
+  // Per region pixel, (num, den) = u (S_w, S_R) + sum_top s_i (R_i band_i, R_i), all scaled
+  // by scale_[l] so the largest coefficient is 1 (similarities can be 1e-30: keep floats
+  // sane); the band is num / den, the mean band where no photo has any weight. One run at
+  // a time, so the sums stay in the L1 cache.
   const double u = params_.weights.tau * std::pow(double(l), -params_.weights.beta);
   const float c = static_cast<float>(scale_[l]);
-  const cv::Size size = uniform_response_[l].size();
-  cv::Mat3f& num = numerator_[l];
-  cv::Mat1f& den = denominator_[l];
-  uniform_weighted_[l].convertTo(num, CV_32F, c * u);
-  uniform_response_[l].convertTo(den, CV_32F, c * u);
+  std::vector<std::pair<const float*, float>> terms;
+  terms.reserve(top_.size());
   for (size_t j = 0; j < top_.size(); ++j) {
     const float kj = static_cast<float>(c * k[j]);
-    if (kj == 0) continue;
-    const Band& b = bands_[top_[j]][l];
-    const int count = size.area();
-    const float* r = b.response.ptr<float>();
-    const float* w = b.weighted.ptr<float>();
-    float* d = den.ptr<float>();
-    float* nu = num.ptr<float>();
-    for (int p = 0; p < count; ++p) d[p] += kj * r[p];
-    for (int p = 0; p < 3 * count; ++p) nu[p] += kj * w[p];
+    if (kj != 0) terms.emplace_back(bands_[top_[j]][l].data(), kj);
   }
-  out.create(size, CV_32FC3);
-  for (int y = 0; y < size.height; ++y) {
-    const float* d = den.ptr<float>(y);
-    const cv::Vec3f* nu = num.ptr<cv::Vec3f>(y);
-    const cv::Vec3f* a = average_band_[l].ptr<cv::Vec3f>(y);
-    cv::Vec3f* o = out.ptr<cv::Vec3f>(y);
-    for (int x = 0; x < size.width; ++x) o[x] = d[x] > 1e-30f ? nu[x] / d[x] : a[x];
+  const float cu = static_cast<float>(c * u);
+  const float* uniform = uniform_[l].data();
+  cv::Mat3f& out = blended_[l];
+  size_t offset = 0;  // floats into the packed arrays
+  for (const Run& r : runs_[l]) {
+    const int n = 4 * (r.x1 - r.x0);
+    sum_.resize(n);
+    float* s = sum_.data();
+    for (int q = 0; q < n; ++q) s[q] = cu * uniform[offset + q];
+    for (const auto& [band, kj] : terms)
+      for (int q = 0; q < n; ++q) s[q] += kj * band[offset + q];
+    offset += n;
+    const cv::Vec3f* a = average_band_[l].ptr<cv::Vec3f>(r.y);
+    cv::Vec3f* o = out.ptr<cv::Vec3f>(r.y);
+    for (int x = r.x0; x < r.x1; ++x, s += 4) {
+      if (s[3] > 1e-30f) {
+        const float inv = 1 / s[3];
+        o[x] = {s[0] * inv, s[1] * inv, s[2] * inv};
+      } else {
+        o[x] = a[x];
+      }
+    }
   }
 }
 
@@ -197,13 +260,17 @@ const cv::Mat3f& ExpressionTexture::synthesize(const std::vector<cv::Point2f>& t
     const double u = params_.weights.tau * std::pow(double(l), -params_.weights.beta);
     const double top = std::max(u, k.empty() ? 0.0 : k[0]);
     scale_[l] = top > 0 ? 1 / top : 1;
-    blend_level(l, k, blended_[l]);
+    blend_level(l, k);
   }
-  cv::Mat3f collapsed = collapse_pyramid(blended_);
-  if (params_.mode == TextureMode::neutral) {
-    texture_ = collapsed;
-    return texture_;
+  // collapse_pyramid, into buffers kept across frames.
+  const cv::Mat3f* img = &blended_[0];
+  for (int l = 1; l < L; ++l) {
+    cv::pyrUp(*img, upsampled_[l], blended_[l].size());
+    cv::add(upsampled_[l], blended_[l], collapsing_[l]);
+    img = &collapsing_[l];
   }
+  const cv::Mat3f& collapsed = *img;
+  if (params_.mode == TextureMode::neutral) return collapsed;
   // Expression mode: E(y) = T(psi(y)) with psi the smooth TPS taking the target fiducials
   // to the mean ones: the blend, which lives on the mean shape, moved to the target.
   const cv::Mat2f map =
@@ -230,14 +297,19 @@ cv::Mat1f ExpressionTexture::weight(int photo, int level) const {
   }
   const double u = params_.weights.tau * std::pow(double(level), -params_.weights.beta);
   const float c = static_cast<float>(scale_[level]);
-  cv::Mat1f den = uniform_response_[level] * double(c * u);
   double mine = u;
-  for (size_t j = 0; j < top_.size(); ++j) {
-    den += bands_[top_[j]][level].response * double(c * smoothed_[top_[j]]);
+  for (size_t j = 0; j < top_.size(); ++j)
     if (top_[j] == photo) mine += smoothed_[photo];
-  }
-  cv::Mat1f w = bands_[photo][level].response * double(c * mine);
-  cv::divide(w, cv::max(den, 1e-30f), w);
+  cv::Mat1f w(size, 0.f);
+  size_t p = 0;
+  for (const Run& r : runs_[level])
+    for (int x = r.x0; x < r.x1; ++x, ++p) {
+      float den = static_cast<float>(c * u) * uniform_[level][4 * p + 3];
+      for (size_t j = 0; j < top_.size(); ++j)
+        den += static_cast<float>(c * smoothed_[top_[j]]) * bands_[top_[j]][level][4 * p + 3];
+      w(r.y, x) =
+          static_cast<float>(c * mine) * bands_[photo][level][4 * p + 3] / std::max(den, 1e-30f);
+    }
   return w;
 }
 

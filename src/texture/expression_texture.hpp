@@ -31,6 +31,10 @@ struct TextureParams {
   double tps_lambda = 10;       ///< eq. 1 smoothing of the expression mode's warp
   int visibility_erode_px = 4;  ///< grid px of each photo's visible rim left out
   int tps_step = 4;             ///< grid px between the warp's exact TPS nodes (bilinear between)
+  /// Grid px around the model's face mask where the blend is computed (all of the grid for a
+  /// model without a mask); beyond, the texture is the collection's mean. Whatever samples
+  /// the texture must stay within this margin (the render's mesh: render.mesh_step).
+  int region_margin_px = 8;
 
   static TextureParams from_config(const Config& cfg);
 };
@@ -60,32 +64,38 @@ class ExpressionTexture {
   /// The photos whose expression term the last synthesize() summed, most similar first.
   const std::vector<int>& contributors() const { return top_; }
   /// The eq. 3 weights of photo i at `level` for the last synthesize(), normalised over the
-  /// photos (with K = all photos these are exactly eq. 3's, times visibility).
+  /// photos (with K = all photos these are exactly eq. 3's, times visibility); 0 outside
+  /// the region the blend computes (see TextureParams::region_margin_px).
   cv::Mat1f weight(int photo, int level) const;
   int photos() const { return static_cast<int>(bands_.size()); }
 
  private:
-  struct Band {
-    cv::Mat1f response;  // R = L^alpha x visibility
-    cv::Mat3f weighted;  // R x band
+  /// A run of region pixels on one row of a level: [x0, x1) on row y.
+  struct Run {
+    int y, x0, x1;
   };
-  void blend_level(int level, const std::vector<double>& k, cv::Mat& out);
+  /// Four floats per region pixel of a level (runs in order): R x band (3 channels), then
+  /// R, where R = L^alpha x visibility. One array, so a photo's term is one stream.
+  using Packed = std::vector<float>;
+  void blend_level(int level, const std::vector<double>& k);
 
   const PersonaModel& model_;
   TextureParams params_;
-  std::vector<std::vector<Band>> bands_;     // [photo][level], level 0 unused
-  std::vector<cv::Mat1f> uniform_response_;  // [level]: sum over the photos of R
-  std::vector<cv::Mat3f> uniform_weighted_;  // [level]: sum over the photos of R x band
-  std::vector<cv::Mat3f> average_band_;      // [level]: visibility-weighted mean band
+  std::vector<std::vector<Run>> runs_;      // [level]: the pixels the blend computes
+  std::vector<std::vector<Packed>> bands_;  // [photo][level], level 0 unused
+  std::vector<Packed> uniform_;             // [level]: the sum over the photos
+  std::vector<cv::Mat3f> average_band_;     // [level]: visibility-weighted mean band
   std::vector<cv::Point2f> mean49_;
   std::vector<std::vector<cv::Point2f>> photo49_;  // F^i
   std::vector<double> smoothed_;
   std::vector<int> top_;
-  std::vector<double> scale_;     // per level, the factor the last call's weights were scaled by
-  std::vector<cv::Mat> blended_;  // [level], CV_32FC3
-  std::vector<cv::Mat3f> numerator_;    // [level], per-frame scratch
-  std::vector<cv::Mat1f> denominator_;  // [level], per-frame scratch
-  cv::Mat3f texture_, warped_;
+  std::vector<double> scale_;       // per level, the factor the last call's weights were scaled by
+  std::vector<cv::Mat3f> blended_;  // [level]; the mean band outside the region
+  std::vector<cv::Mat3f> collapsing_;  // [level]: the collapse's partial sums (the last is
+                                       // the texture)
+  std::vector<cv::Mat3f> upsampled_;   // [level], scratch
+  std::vector<float> sum_;             // one run's weighted sums (Packed), scratch
+  cv::Mat3f warped_;
 };
 
 }  // namespace persona

@@ -135,6 +135,27 @@ TEST_CASE("texture: top-K stays near the blend of the whole collection", "[textu
   CHECK(psnr(a, t) > 40);
 }
 
+TEST_CASE("texture: with a face mask the blend is exact over the mask and its margin",
+          "[texture]") {
+  PersonaModel m = collection(12);
+  TextureParams p = exact_params(8);
+  p.region_margin_px = 3;
+  const auto target = fiducials49(landmarks(5, 7));
+  ExpressionTexture full(m, p);
+  const cv::Mat3f everywhere = full.synthesize(target).clone();
+  m.mask = cv::Mat1b(kGrid, 0);
+  cv::ellipse(m.mask, {48, 56}, {25, 35}, 0, 0, 360, 255, cv::FILLED);
+  ExpressionTexture masked(m, p);
+  const cv::Mat3f ours = masked.synthesize(target);
+  cv::Mat1b region;
+  cv::dilate(m.mask, region, cv::getStructuringElement(cv::MORPH_RECT, {7, 7}));
+  cv::Mat diff;
+  cv::absdiff(ours, everywhere, diff);
+  CHECK(cv::norm(diff, cv::NORM_INF, region) < 1e-3);
+  // Beyond the margin the texture is the mean of the collection, not the blend.
+  CHECK(cv::norm(diff, cv::NORM_INF, ~region) > 1);
+}
+
 TEST_CASE("texture: expression mode moves the blend to the target fiducials", "[texture]") {
   const PersonaModel m = collection(1);
   TextureParams p = exact_params(1);

@@ -7,6 +7,8 @@
 
 #include <opencv2/imgproc.hpp>
 
+#include "config/config.hpp"
+#include "face/grid_mesh.hpp"
 #include "face/landmarks.hpp"
 #include "filters/render.hpp"
 #include "geometry/rigid_align.hpp"
@@ -181,6 +183,30 @@ TEST_CASE("render: composite matches the puppet's colour to the driver's skin",
     raw_error = std::max(raw_error, std::abs(raw[k] - skin[k]) / skin[k]);
   }
   CHECK(raw_error > 0.1);
+}
+
+TEST_CASE("render: the mesh samples the texture only where the texture stage blends",
+          "[integration][render]") {
+  // The texture is exact over the mask grown by region_margin_px (tests/core/test_texture);
+  // every texel a triangle's bilinear lookups can read must lie there.
+  const PersonaModel& p = models().puppet;
+  const Config cfg = Config::load_default();
+  const int step = RenderParams::from_config(cfg, "composite").mesh_step;
+  const int margin = TextureParams::from_config(cfg).region_margin_px;
+  cv::Mat1b region;
+  cv::dilate(p.mask, region,
+             cv::getStructuringElement(cv::MORPH_RECT, {2 * margin + 1, 2 * margin + 1}));
+  const GridMesh mesh = grid_mesh(p.mean_depth, p.mask, p.grid, step);
+  REQUIRE(mesh.triangles.size() > 1000);
+  int outside = 0;
+  for (const cv::Vec3i& t : mesh.triangles) {
+    const cv::Point2f a = mesh.grid_uv[t[0]], b = mesh.grid_uv[t[1]], c = mesh.grid_uv[t[2]];
+    const int x0 = cvFloor(std::min({a.x, b.x, c.x})), x1 = cvFloor(std::max({a.x, b.x, c.x})) + 1;
+    const int y0 = cvFloor(std::min({a.y, b.y, c.y})), y1 = cvFloor(std::max({a.y, b.y, c.y})) + 1;
+    for (int y = y0; y <= std::min(y1, region.rows - 1); ++y)
+      for (int x = x0; x <= std::min(x1, region.cols - 1); ++x) outside += !region(y, x);
+  }
+  CHECK(outside == 0);
 }
 
 TEST_CASE("render: a frame without a face follows the no-face policy", "[integration][render]") {
