@@ -3,6 +3,7 @@
 #pragma once
 
 #include <algorithm>
+#include <type_traits>
 
 #include <opencv2/core.hpp>
 
@@ -29,6 +30,22 @@ T bilinear(const T* data, const BilinearTap& t) {
   const T* a = data + t.offset;
   const T* b = a + t.stride;
   return (1 - t.fy) * ((1 - t.fx) * a[0] + t.fx * a[1]) + t.fy * ((1 - t.fx) * b[0] + t.fx * b[1]);
+}
+
+/// The lookup for a plain struct of floats (several quantities packed at one grid position):
+/// one weighted sum per float, which the compiler vectorises across the struct.
+template <class T>
+inline T bilinear_packed(const T* data, const BilinearTap& t) {
+  static_assert(std::is_trivially_copyable_v<T> && sizeof(T) % sizeof(float) == 0);
+  constexpr int N = sizeof(T) / sizeof(float);
+  const float* a = reinterpret_cast<const float*>(data + t.offset);
+  const float* b = reinterpret_cast<const float*>(data + t.offset + t.stride);
+  const float w00 = (1 - t.fx) * (1 - t.fy), w01 = t.fx * (1 - t.fy);
+  const float w10 = (1 - t.fx) * t.fy, w11 = t.fx * t.fy;
+  T r;
+  float* o = reinterpret_cast<float*>(&r);
+  for (int n = 0; n < N; ++n) o[n] = w00 * a[n] + w01 * a[N + n] + w10 * b[n] + w11 * b[N + n];
+  return r;
 }
 
 template <class T>

@@ -6,6 +6,8 @@
 
 #include <opencv2/imgproc.hpp>
 
+#include "math/simd_dispatch.hpp"
+
 namespace persona {
 namespace {
 
@@ -44,19 +46,13 @@ struct Steps {
   float tau, sigma, theta, dual_shrink, radius, inv_1_tau;
 };
 
-// The two row kernels of an iteration, the hot loops of a frame: runtime-dispatched to
-// AVX2 + FMA where the CPU has it (the shipped build targets baseline x86-64), branch-free
-// on the padded planes so that they vectorise.
-#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
-#define PERSONA_DISPATCH __attribute__((target_clones("arch=x86-64-v3", "default")))
-#else
-#define PERSONA_DISPATCH
-#endif
+// The two row kernels of an iteration, the hot loops of a frame: dispatched (simd_dispatch.hpp)
+// and branch-free on the padded planes so that they vectorise.
 
 // Dual ascent: p = proj_{|p| <= weight}((p + sigma grad f_bar) / (1 + sigma delta)).
-PERSONA_DISPATCH void dual_row(const float* __restrict fb, const float* __restrict fd,
-                               const float* __restrict wx, const float* __restrict wy,
-                               float* __restrict qx, float* __restrict qy, int n, Steps k) {
+PERSONA_SIMD_DISPATCH void dual_row(const float* __restrict fb, const float* __restrict fd,
+                                    const float* __restrict wx, const float* __restrict wy,
+                                    float* __restrict qx, float* __restrict qy, int n, Steps k) {
   const float r2 = k.radius * k.radius;
   for (int x = 0; x < n; ++x) {
     const float ax = (qx[x] + k.sigma * (fb[x + 1] - fb[x])) * k.dual_shrink * wx[x];
@@ -69,10 +65,10 @@ PERSONA_DISPATCH void dual_row(const float* __restrict fb, const float* __restri
 
 // Primal descent with the proximal step of the data term; div p = -grad^T p. qx[-1] is the
 // left neighbour's (or the padding's) dual, qu the row above's.
-PERSONA_DISPATCH void primal_row(const float* __restrict qx, const float* __restrict qy,
-                                 const float* __restrict qu, const float* __restrict g,
-                                 const float* __restrict m, float* __restrict f,
-                                 float* __restrict fb, int n, Steps k) {
+PERSONA_SIMD_DISPATCH void primal_row(const float* __restrict qx, const float* __restrict qy,
+                                      const float* __restrict qu, const float* __restrict g,
+                                      const float* __restrict m, float* __restrict f,
+                                      float* __restrict fb, int n, Steps k) {
   for (int x = 0; x < n; ++x) {
     const float div = qx[x] - qx[x - 1] + qy[x] - qu[x];
     const float step = (f[x] + k.tau * (div + g[x])) * k.inv_1_tau;

@@ -8,6 +8,8 @@
 
 #include <Eigen/Dense>
 
+#include "math/simd_dispatch.hpp"
+
 namespace persona {
 
 namespace {
@@ -49,14 +51,11 @@ inline double log_vec(double v) {
 }
 
 // Adds sum_k w_k phi(|(x, y) - c_k|) for x = 0 .. width-1 of one row to (ax, ay). The
-// hot loop of map(): runtime-dispatched to AVX2 + FMA where the CPU has it (the
-// shipped build targets baseline x86-64, see CMakeLists.txt).
-#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
-__attribute__((target_clones("arch=x86-64-v3", "default")))
-#endif
-void add_radial_row(const double* cx, const double* cy, const double* wx, const double* wy, int n,
-                    double y, const double* __restrict xs, int width, double* __restrict ax,
-                    double* __restrict ay) {
+// hot loop of map(), dispatched (simd_dispatch.hpp).
+PERSONA_SIMD_DISPATCH void add_radial_row(const double* cx, const double* cy, const double* wx,
+                                          const double* wy, int n, double y,
+                                          const double* __restrict xs, int width,
+                                          double* __restrict ax, double* __restrict ay) {
   for (int k = 0; k < n; ++k) {
     const double dy = y - cy[k], dy2 = dy * dy, c = cx[k], u = wx[k] * 0.5, v = wy[k] * 0.5;
     for (int x = 0; x < width; ++x) {

@@ -43,7 +43,15 @@ GridSurface grid_surface(const cv::Mat1f& depth, const cv::Mat1b& mask, const Ca
   s.mask = mask.clone();
   s.frames.resize(depth.total());
   for (int v = 0; v < H; ++v)
-    for (int u = 0; u < W; ++u) s.frames[v * W + u] = {s.points(v, u), s.du(v, u), s.dv(v, u)};
+    for (int u = 0; u < W; ++u) {
+      const cv::Vec3f p = s.points(v, u), du = s.du(v, u), dv = s.dv(v, u);
+      const float a = du.dot(du), b = du.dot(dv), c = dv.dot(dv), det = a * c - b * b;
+      // A degenerate frame (never on a depth map, whose tangents carry the grid's x and y)
+      // takes no step.
+      const float inv = std::abs(det) > 1e-12f ? 1 / det : 0.f;
+      const cv::Vec3f su = (c * du - b * dv) * inv, sv = (a * dv - b * du) * inv;
+      s.frames[v * W + u] = {{p[0], p[1], p[2]}, {su[0], su[1], su[2]}, {sv[0], sv[1], sv[2]}};
+    }
   return s;
 }
 
@@ -64,59 +72,72 @@ namespace {
 // sampling the surface again.
 constexpr float kLinearStepPx = 0.25f;
 
-// The GN step at the tap's sample: the tangential part of r in the (du, dv) frame.
-inline cv::Vec2f tangential_step(const SurfaceFrame& m, const cv::Vec3f& r, bool& ok) {
-  const float a = m.du.dot(m.du), b = m.du.dot(m.dv), c = m.dv.dot(m.dv);
-  const float det = a * c - b * b;
-  ok = std::abs(det) > 1e-12f;
-  const float rs = m.du.dot(r), rt = m.dv.dot(r);
-  return ok ? cv::Vec2f((c * rs - b * rt) / det, (a * rt - b * rs) / det) : cv::Vec2f(0, 0);
+// Three floats as the packed lookups read them from a cv::Mat3f.
+struct Float3 {
+  float v[3];
+};
+inline const Float3* float3s(const cv::Mat3f& m) {
+  assert(m.isContinuous());
+  return reinterpret_cast<const Float3*>(m.ptr<float>());
 }
 
-inline cv::Vec3f unit(const cv::Vec3f& v) {
-  return v * (1 / std::sqrt(v.dot(v)));
+inline float dot3(const float* a, const float* b) {
+  return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
 }
 
-// v rotated by the rotation taking unit a onto unit b (Rodrigues, without the matrix);
-// opposite normals have no meaningful frame and leave v as it is.
-inline cv::Vec3f rotate_between(const cv::Vec3f& a, const cv::Vec3f& b, const cv::Vec3f& v) {
-  const float c = a.dot(b);
-  if (c < -0.999f) return v;
-  const cv::Vec3f k = a.cross(b);
-  const cv::Vec3f kv = k.cross(v);
-  return v + kv + k.cross(kv) * (1 / (1 + c));
+// v rotated by the rotation taking the direction of a onto that of b (Rodrigues, without the
+// matrix); opposite normals have no meaningful frame and leave v as it is.
+inline void rotate_between(const float* a, const float* b, float* v) {
+  const float na = 1 / std::sqrt(dot3(a, a)), nb = 1 / std::sqrt(dot3(b, b));
+  const float ua[3] = {a[0] * na, a[1] * na, a[2] * na}, ub[3] = {b[0] * nb, b[1] * nb, b[2] * nb};
+  const float c = dot3(ua, ub);
+  if (c < -0.999f) return;
+  const float k[3] = {ua[1] * ub[2] - ua[2] * ub[1], ua[2] * ub[0] - ua[0] * ub[2],
+                      ua[0] * ub[1] - ua[1] * ub[0]};
+  const float kv[3] = {k[1] * v[2] - k[2] * v[1], k[2] * v[0] - k[0] * v[2],
+                       k[0] * v[1] - k[1] * v[0]};
+  const float s = 1 / (1 + c);
+  v[0] += kv[0] + (k[1] * kv[2] - k[2] * kv[1]) * s;
+  v[1] += kv[1] + (k[2] * kv[0] - k[0] * kv[2]) * s;
+  v[2] += kv[2] + (k[0] * kv[1] - k[1] * kv[0]) * s;
+}
+
+// Gauss-Newton on the tangential part of q - M(s, t) from p: the foot point of q on the
+// surface, its tap and the offset q - M there.
+inline BilinearTap foot_point(const GridSurface& s, const float* q, cv::Point2f& p, float* offset) {
+  const cv::Size size = s.points.size();
+  const SurfaceFrame* frames = s.frames.data();
+  for (int it = 0;; ++it) {
+    const SurfaceFrame m = bilinear_packed(frames, bilinear_tap(size, size.width, p));
+    const float r[3] = {q[0] - m.point[0], q[1] - m.point[1], q[2] - m.point[2]};
+    float su = dot3(m.step_u, r), sv = dot3(m.step_v, r);
+    const float n = std::sqrt(su * su + sv * sv);
+    if (n < kLinearStepPx || it == 7) {
+      // Small enough for the surface to be its tangent plane over the step: take it without
+      // another Gauss-Newton round (what is left is ~ step^2 x curvature, below 0.01 px on a
+      // face); the offset is read at the new position, so q = M(p) + offset stays exact.
+      p += cv::Point2f(su, sv);
+      const BilinearTap t = bilinear_tap(size, size.width, p);
+      const Float3 at = bilinear_packed(float3s(s.points), t);
+      for (int c = 0; c < 3; ++c) offset[c] = q[c] - at.v[c];
+      return t;
+    }
+    // A step of a few pixels at most: the motion of a face between frames is local.
+    if (n > 3.f) su *= 3.f / n, sv *= 3.f / n;
+    p += cv::Point2f(su, sv);
+  }
 }
 
 }  // namespace
 
 SurfacePoint locate_on_surface(const GridSurface& s, const cv::Vec3f& q, cv::Point2f p,
                                BilinearTap* tap) {
-  // Gauss-Newton on the tangential part of q - M(s, t): the foot point of q on the surface.
-  const cv::Size size = s.points.size();
-  const SurfaceFrame* data = s.frames.data();
-  cv::Vec3f r;
-  for (int it = 0; it < 8; ++it) {
-    const SurfaceFrame m = bilinear(data, bilinear_tap(size, size.width, p));
-    r = q - m.point;
-    bool ok;
-    cv::Vec2f step = tangential_step(m, r, ok);
-    if (!ok) break;
-    const float n = std::sqrt(step.dot(step));
-    if (n < kLinearStepPx || it == 7) {
-      // Small enough for the surface to be its tangent plane over the step: take it without
-      // another Gauss-Newton round (what is left is ~ step^2 x curvature, below 0.01 px on a
-      // face); the offset is read at the new position, so q = M(p) + offset stays exact.
-      p += cv::Point2f(step[0], step[1]);
-      const BilinearTap t = bilinear_tap(size, size.width, p);
-      if (tap) *tap = t;
-      return {p, q - bilinear(s.points[0], t)};
-    }
-    // A step of a few pixels at most: the motion of a face between frames is local.
-    if (n > 3.f) step *= 3.f / n;
-    p += cv::Point2f(step[0], step[1]);
-  }
-  if (tap) *tap = bilinear_tap(size, size.width, p);
-  return {p, r};
+  SurfacePoint out;
+  const float qf[3] = {q[0], q[1], q[2]};
+  const BilinearTap t = foot_point(s, qf, p, out.offset.val);
+  if (tap) *tap = t;
+  out.position = p;
+  return out;
 }
 
 DeformationTransfer::DeformationTransfer(GridSurface driver, GridSurface puppet,
@@ -131,15 +152,11 @@ DeformationTransfer::DeformationTransfer(GridSurface driver, GridSurface puppet,
   at_foot_.resize(dsize.area());
   for (int v = 0; v < dsize.height; ++v)
     for (int u = 0; u < dsize.width; ++u) {
-      const cv::Vec2f f = corr_.driver_to_puppet(v, u);
+      const cv::Point2f f(corr_.driver_to_puppet(v, u));
+      const cv::Vec3f pp = bilinear(puppet_.points, f), pn = bilinear(puppet_.normals, f);
       const cv::Vec3f n = driver_.normals(v, u);
-      at_foot_[v * dsize.width + u] = {f[0], f[1], n[0], n[1], n[2]};
-    }
-  puppet_pn_.resize(size.area());
-  for (int v = 0; v < size.height; ++v)
-    for (int u = 0; u < size.width; ++u) {
-      const cv::Vec3f p = puppet_.points(v, u), n = puppet_.normals(v, u);
-      puppet_pn_[v * size.width + u] = {p[0], p[1], p[2], n[0], n[1], n[2]};
+      at_foot_[v * dsize.width + u] = {
+          {pp[0], pp[1], pp[2]}, {pn[0], pn[1], pn[2]}, {n[0], n[1], n[2]}};
     }
   for (int v = 0; v < size.height; ++v)
     for (int u = 0; u < size.width; ++u) {
@@ -150,55 +167,60 @@ DeformationTransfer::DeformationTransfer(GridSurface driver, GridSurface puppet,
     }
 }
 
-const cv::Mat3f& DeformationTransfer::process(const cv::Mat3f& delta) {
-  assert(delta.size() == driver_.points.size() && delta.isContinuous());
+// The raw magnitudes f of puppet mask pixels [begin, end), the loop of a frame. (Dispatched
+// to AVX2 it runs no faster: its lookups are gathers of a few floats each.)
+void DeformationTransfer::magnitudes(const cv::Mat3f& delta, int begin, int end) {
   const float to_px = static_cast<float>(params_.px_per_cm);
-  const cv::Vec3f* D = delta[0];
+  const Float3* D = float3s(delta);
   const cv::Vec3f* P = puppet_.points[0];
-  const cv::Size psize = puppet_.points.size();
   float* raw = raw_[0];
   cv::Vec3f* dir_out = direction_[0];
   cv::Vec2f* feet = foot_[0];
-  cv::parallel_for_(cv::Range(0, static_cast<int>(pixels_.size())), [&](const cv::Range& r) {
-    for (int k = r.start; k < r.end; ++k) {
-      const int i = pixels_[k];
+  for (int k = begin; k < end; ++k) {
+    const int i = pixels_[k];
+    const Float3 d = bilinear_packed(D, taps_[k]);
+    const float len = std::sqrt(dot3(d.v, d.v));
+    if (len < 1e-6f) {
       raw[i] = 0;
       dir_out[i] = {0, 0, 0};
-      const cv::Vec3f d = bilinear(D, taps_[k]);
-      const float len = std::sqrt(d.dot(d));
-      if (len < 1e-6f) {
-        feet[i] = cv::Vec2f::all(std::numeric_limits<float>::quiet_NaN());
-        continue;
-      }
-      const cv::Vec3f q = driver_at_[k] + d;
-      // From the last frame's foot point: the face moves little between frames, so GN
-      // usually stops at its first sample there.
-      const BilinearTap& x = taps_[k];
-      const cv::Point2f start =
-          std::isnan(feet[i][0])
-              ? cv::Point2f(float(x.offset % x.stride) + x.fx, float(x.offset / x.stride) + x.fy)
-              : cv::Point2f(feet[i]);
-      BilinearTap foot_tap;
-      const SurfacePoint foot = locate_on_surface(driver_, q, start, &foot_tap);
-      feet[i] = foot.position;
-      // At the foot point: its puppet position F and the driver's normal, packed.
-      const cv::Vec<float, 5> fn = bilinear(at_foot_.data(), foot_tap);
-      const cv::Point2f st(fn[0], fn[1]);
-      const cv::Vec6f pn = bilinear(puppet_pn_.data(), bilinear_tap(psize, psize.width, st));
-      // What is left of q off the driver's surface goes along in the puppet's local frame.
-      const cv::Vec3f target = cv::Vec3f(pn[0], pn[1], pn[2]) +
-                               rotate_between(unit(cv::Vec3f(fn[2], fn[3], fn[4])),
-                                              unit(cv::Vec3f(pn[3], pn[4], pn[5])), foot.offset);
-      const cv::Vec3f dir = d * (1 / len);
-      dir_out[i] = dir;
-      // In grid pixels, the units of the paper's mesh and of its ROF parameters.
-      raw[i] = dir.dot(target - P[i]) * to_px;
+      feet[i] = cv::Vec2f::all(std::numeric_limits<float>::quiet_NaN());
+      continue;
     }
-  });
+    const cv::Vec3f& x = driver_at_[k];
+    const float q[3] = {x[0] + d.v[0], x[1] + d.v[1], x[2] + d.v[2]};
+    // From the last frame's foot point: the face moves little between frames, so GN
+    // usually stops at its first sample there.
+    const BilinearTap& t = taps_[k];
+    cv::Point2f foot = std::isnan(feet[i][0]) ? cv::Point2f(float(t.offset % t.stride) + t.fx,
+                                                            float(t.offset / t.stride) + t.fy)
+                                              : cv::Point2f(feet[i]);
+    float offset[3];
+    const AtFoot at = bilinear_packed(at_foot_.data(), foot_point(driver_, q, foot, offset));
+    feet[i] = foot;
+    // What is left of q off the driver's surface goes along in the puppet's local frame.
+    rotate_between(at.driver_normal, at.puppet_normal, offset);
+    const float inv = 1 / len;
+    const cv::Vec3f dir(d.v[0] * inv, d.v[1] * inv, d.v[2] * inv);
+    dir_out[i] = dir;
+    // In grid pixels, the units of the paper's mesh and of its ROF parameters.
+    const cv::Vec3f& p = P[i];
+    raw[i] = (dir[0] * (at.puppet_point[0] + offset[0] - p[0]) +
+              dir[1] * (at.puppet_point[1] + offset[1] - p[1]) +
+              dir[2] * (at.puppet_point[2] + offset[2] - p[2])) *
+             to_px;
+  }
+}
+
+const cv::Mat3f& DeformationTransfer::process(const cv::Mat3f& delta) {
+  assert(delta.size() == driver_.points.size() && delta.isContinuous());
+  cv::parallel_for_(cv::Range(0, static_cast<int>(pixels_.size())),
+                    [&](const cv::Range& r) { magnitudes(delta, r.start, r.end); });
+  const float to_px = static_cast<float>(params_.px_per_cm);
   const cv::Mat1f& f = rof_huber(raw_, puppet_.mask, params_.rof, rof_);
   const float* fs = f[0];
+  const cv::Vec3f* dir = direction_[0];
   cv::Vec3f* out = displacement_[0];
-  for (int i : pixels_) out[i] = dir_out[i] * (fs[i] / to_px);
+  for (int i : pixels_) out[i] = dir[i] * (fs[i] / to_px);
   raw_ /= to_px;
   return displacement_;
 }

@@ -24,17 +24,13 @@
 
 namespace persona {
 
-/// One grid pixel of a surface as Gauss-Newton reads it, packed: one bilinear tap reads all
-/// three at a position.
+/// One grid pixel of a surface as Gauss-Newton reads it, packed so one bilinear tap reads
+/// it whole: the point and the rows of the tangents' pseudo-inverse (J^T J)^-1 J^T, J = [du dv],
+/// which turn a residual into a grid step without a division per step.
 struct SurfaceFrame {
-  cv::Vec3f point, du, dv;
+  float point[3];
+  float step_u[3], step_v[3];
 };
-inline SurfaceFrame operator*(float w, const SurfaceFrame& s) {
-  return {w * s.point, w * s.du, w * s.dv};
-}
-inline SurfaceFrame operator+(const SurfaceFrame& a, const SurfaceFrame& b) {
-  return {a.point + b.point, a.du + b.du, a.dv + b.dv};
-}
 
 /// A mean mesh as images on its grid: vertex positions (cm), unit normals, and the tangents
 /// along grid columns and rows (central differences, cm per grid pixel).
@@ -43,7 +39,7 @@ struct GridSurface {
   cv::Mat3f normals;
   cv::Mat3f du, dv;
   cv::Mat1b mask;
-  std::vector<SurfaceFrame> frames;  ///< points, du and dv interleaved, row-major
+  std::vector<SurfaceFrame> frames;  ///< row-major, for locate_on_surface
 };
 
 GridSurface grid_surface(const cv::Mat1f& depth, const cv::Mat1b& mask, const CanonicalGrid& grid);
@@ -81,6 +77,8 @@ class DeformationTransfer {
   const TransferParams& params() const { return params_; }
 
  private:
+  void magnitudes(const cv::Mat3f& delta, int begin, int end);
+
   GridSurface driver_, puppet_;
   GridCorrespondence corr_;
   TransferParams params_;
@@ -89,10 +87,12 @@ class DeformationTransfer {
   std::vector<int> pixels_;
   std::vector<BilinearTap> taps_;
   std::vector<cv::Vec3f> driver_at_;
-  // On the driver grid, F and the driver's normal; on the puppet grid, its points and
-  // normals: what the loop reads at one position, packed.
-  std::vector<cv::Vec<float, 5>> at_foot_;
-  std::vector<cv::Vec6f> puppet_pn_;
+  // On the driver grid, what the loop reads at a foot point, packed: the puppet's point
+  // and normal at F (composed once per pair) and the driver's normal.
+  struct AtFoot {
+    float puppet_point[3], puppet_normal[3], driver_normal[3];
+  };
+  std::vector<AtFoot> at_foot_;
   // The last frame's foot points (driver grid), NaN where there was none: GN starts there.
   cv::Mat2f foot_;
   RofState rof_;
