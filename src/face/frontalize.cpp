@@ -53,55 +53,75 @@ cv::Point2f invert_map(const cv::Mat2f& map, cv::Point2f point, cv::Point2f p) {
 void frontal_map(const Pose& pose, const Camera& camera, cv::Size image_size,
                  const FrontalizationShape& shape, const CanonicalGrid& grid,
                  const FrontalizeParams& params, cv::Mat2f& map, cv::Mat1b& visible) {
-  // Project every grid point of the shape into the photo: the frontal warp.
+  // Project every grid point of the shape into the photo: the frontal warp. In float, a
+  // row at a time (1e-4 px at a face's distance; the grid's x is linear along a row).
   const int W = grid.width, H = grid.height;
   map.create(H, W);
   cv::Mat1f cam_depth(H, W);
-  cv::Mat1b facing(H, W);
-  cv::parallel_for_(cv::Range(0, H), [&](const cv::Range& rows) {
-    for (int v = rows.start; v < rows.end; ++v)
-      for (int u = 0; u < W; ++u) {
-        const cv::Point3f X = grid.point(u, v, shape.shape.depth(v, u));
-        const cv::Vec3d c = pose.to_camera(X);
-        map(v, u) = {static_cast<float>(camera.centre.x + camera.focal * c[0] / c[2]),
-                     static_cast<float>(camera.centre.y + camera.focal * c[1] / c[2])};
-        cam_depth(v, u) = static_cast<float>(c[2]);
-        const cv::Vec3f n = shape.normals(v, u);
-        const cv::Vec3d nc = pose.R * cv::Vec3d(n[0], n[1], n[2]);
-        const double cosang = -nc.dot(c) / cv::norm(c);
-        facing(v, u) = cosang > params.min_facing ? 255 : 0;
-      }
-  });
-
-  // Visibility z-buffer in photo space, on cells about two grid steps wide so the
-  // projected grid has no holes; a point is hidden when something is nearer in its cell.
-  const cv::Vec2f step = map(H / 2, W / 2 + 1) - map(H / 2, W / 2);
-  const double cell = std::max(1.0, 2.0 * cv::norm(step));
-  const int cw = static_cast<int>(image_size.width / cell) + 1;
-  const int ch = static_cast<int>(image_size.height / cell) + 1;
-  cv::Mat1f zbuf(ch, cw, std::numeric_limits<float>::max());
-  auto cell_of = [&](cv::Vec2f p, int& cx, int& cy) {
-    cx = static_cast<int>(std::floor(p[0] / cell));
-    cy = static_cast<int>(std::floor(p[1] / cell));
-    return cx >= 0 && cy >= 0 && cx < cw && cy < ch;
+  cv::Mat1i cells(H, W);
+  const cv::Matx33f R(pose.R);
+  const cv::Vec3f t(pose.t), rt = R.t() * t;
+  const float focal = static_cast<float>(camera.focal);
+  const float cx0 = static_cast<float>(camera.centre.x), cy0 = static_cast<float>(camera.centre.y);
+  const float ppc = static_cast<float>(grid.px_per_cm), ou = static_cast<float>(grid.origin_u);
+  const float min_facing = static_cast<float>(params.min_facing);
+  // Visibility z-buffer in photo space, on cells about two grid steps wide so the projected
+  // grid has no holes (the step at the face's centre); a point is hidden when something is
+  // nearer in its cell.
+  const auto projected = [&](int u, int v) {
+    return pose.project(grid.point(float(u), float(v), shape.shape.depth(v, u)), camera);
   };
-  for (int v = 0; v < H; ++v)
-    for (int u = 0; u < W; ++u) {
-      int cx, cy;
-      if (shape.shape.mask(v, u) && cell_of(map(v, u), cx, cy))
-        zbuf(cy, cx) = std::min(zbuf(cy, cx), cam_depth(v, u));
+  const double step_px = cv::norm(projected(W / 2 + 1, H / 2) - projected(W / 2, H / 2));
+  const float cell = static_cast<float>(std::max(1.0, 2.0 * step_px)), inv_cell = 1 / cell;
+  const int cw = static_cast<int>(image_size.width * inv_cell) + 1;
+  const int ch = static_cast<int>(image_size.height * inv_cell) + 1;
+  const float max_x = image_size.width - 1.f, max_y = image_size.height - 1.f;
+  cv::parallel_for_(cv::Range(0, H), [&](const cv::Range& rows) {
+    for (int v = rows.start; v < rows.end; ++v) {
+      const float y = static_cast<float>((grid.origin_v - v) / grid.px_per_cm);
+      const float a0 = R(0, 1) * y + t[0], a1 = R(1, 1) * y + t[1], a2 = R(2, 1) * y + t[2];
+      const float* depth = shape.shape.depth[v];
+      const uchar* mask = shape.shape.mask[v];
+      const cv::Vec3f* normal = shape.normals[v];
+      cv::Vec2f* m = map[v];
+      float* z_out = cam_depth[v];
+      int* cell_out = cells[v];
+      for (int u = 0; u < W; ++u) {
+        const float x = (u - ou) / ppc, z = depth[u];
+        const float c0 = R(0, 0) * x + R(0, 2) * z + a0;
+        const float c1 = R(1, 0) * x + R(1, 2) * z + a1;
+        const float c2 = R(2, 0) * x + R(2, 2) * z + a2;
+        const float inv = 1 / c2;
+        const float px = cx0 + focal * c0 * inv, py = cy0 + focal * c1 * inv;
+        m[u] = {px, py};
+        z_out[u] = c2;
+        // Facing the camera: cos = -(R n).c / |c|, and (R n).c = n.(X + R^T t).
+        const cv::Vec3f& n = normal[u];
+        const float nc = n[0] * (x + rt[0]) + n[1] * (y + rt[1]) + n[2] * (z + rt[2]);
+        const bool facing = -nc > min_facing * std::sqrt(c0 * c0 + c1 * c1 + c2 * c2);
+        // The z-buffer cell of a mask point inside the image; -1 for no cell, -2 for a
+        // point that has a cell but cannot be seen (it still hides what is behind it).
+        int cell_index = -1;
+        if (mask[u] && px >= 0 && py >= 0) {
+          const int ix = static_cast<int>(px * inv_cell), iy = static_cast<int>(py * inv_cell);
+          if (ix < cw && iy < ch) cell_index = iy * cw + ix;
+        }
+        cell_out[u] = cell_index >= 0 && !(facing && px <= max_x && py <= max_y) ? -2 - cell_index
+                                                                                 : cell_index;
+      }
     }
-  visible = cv::Mat1b::zeros(H, W);
+  });
+  std::vector<float> zbuf(static_cast<size_t>(cw) * ch, std::numeric_limits<float>::max());
+  const int* at = cells[0];
+  const float* z = cam_depth[0];
+  for (int i = 0; i < W * H; ++i) {
+    const int c = at[i] >= 0 ? at[i] : -2 - at[i];
+    if (at[i] != -1) zbuf[c] = std::min(zbuf[c], z[i]);
+  }
+  visible.create(H, W);
+  uchar* vis = visible[0];
   const float tol = static_cast<float>(params.occlusion_tolerance_cm);
-  for (int v = 0; v < H; ++v)
-    for (int u = 0; u < W; ++u) {
-      int cx, cy;
-      const cv::Vec2f p = map(v, u);
-      if (shape.shape.mask(v, u) && facing(v, u) && cell_of(p, cx, cy) &&
-          p[0] <= image_size.width - 1 && p[1] <= image_size.height - 1 &&
-          cam_depth(v, u) <= zbuf(cy, cx) + tol)
-        visible(v, u) = 255;
-    }
+  for (int i = 0; i < W * H; ++i) vis[i] = at[i] >= 0 && z[i] <= zbuf[at[i]] + tol ? 255 : 0;
 }
 
 Frontalization frontalize(const std::vector<cv::Point2f>& landmarks, cv::Size image_size,

@@ -1,5 +1,6 @@
 #include "flow/driver_flow.hpp"
 
+#include <cassert>
 #include <cmath>
 #include <stdexcept>
 
@@ -32,32 +33,24 @@ DriverFlowParams DriverFlowParams::from_config(const Config& cfg) {
 }
 
 cv::Mat1f relight(const cv::Mat1f& frontal, const cv::Mat1b& visible, const PersonaModel& m) {
-  const int k = m.appearance_basis.rows;
-  const int W = m.grid.width;
-  // Normal equations of the fit on the pixels the frame saw: k x k, k = 4.
-  Eigen::MatrixXd A = Eigen::MatrixXd::Zero(k, k);
-  Eigen::VectorXd b = Eigen::VectorXd::Zero(k);
-  std::vector<const float*> rows(k);
-  for (int r = 0; r < k; ++r) rows[r] = m.appearance_basis[r];
-  for (int y = 0; y < frontal.rows; ++y)
-    for (int x = 0; x < frontal.cols; ++x) {
-      if (!visible(y, x) || !m.mask(y, x)) continue;
-      const int i = y * W + x;
-      for (int r = 0; r < k; ++r) {
-        b[r] += rows[r][i] * frontal(y, x);
-        for (int c = 0; c <= r; ++c) A(r, c) += rows[r][i] * rows[c][i];
-      }
-    }
-  A = A.selfadjointView<Eigen::Lower>();
-  const Eigen::VectorXd coef = A.ldlt().solve(b);
+  using RowMajor = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+  assert(frontal.isContinuous() && visible.isContinuous() && m.mask.isContinuous());
+  const int k = m.appearance_basis.rows, n = static_cast<int>(frontal.total());
+  const Eigen::Map<const RowMajor> basis(m.appearance_basis[0], k, n);
+  const Eigen::Map<const Eigen::VectorXf> image(frontal[0], n);
+  // The fit on the pixels the frame saw, by its normal equations (k x k, k = 4).
+  Eigen::VectorXf seen(n);
+  const uchar *vis = visible[0], *mask = m.mask[0];
+  for (int i = 0; i < n; ++i) seen[i] = vis[i] && mask[i] ? 1.f : 0.f;
+  const RowMajor weighted = basis * seen.asDiagonal();
+  const Eigen::MatrixXd A = (weighted * basis.transpose()).cast<double>();
+  const Eigen::VectorXd b = (weighted * image).cast<double>();
+  const Eigen::RowVectorXf coef = A.ldlt().solve(b).cast<float>().transpose();
+  const Eigen::RowVectorXf fit = coef * basis;
   cv::Mat1f out = frontal.clone();
-  for (int y = 0; y < frontal.rows; ++y)
-    for (int x = 0; x < frontal.cols; ++x) {
-      if (!m.mask(y, x)) continue;
-      double v = 0;
-      for (int r = 0; r < k; ++r) v += coef[r] * rows[r][y * W + x];
-      out(y, x) = static_cast<float>(v);
-    }
+  float* o = out[0];
+  for (int i = 0; i < n; ++i)
+    if (mask[i]) o[i] = fit[i];
   return out;
 }
 
