@@ -8,6 +8,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "face/landmarks.hpp"
+#include "geometry/bilinear.hpp"
 #include "geometry/warp.hpp"
 #include "math/tps.hpp"
 
@@ -55,13 +56,17 @@ cv::Mat1f relight(const cv::Mat1f& frontal, const cv::Mat1b& visible, const Pers
 }
 
 cv::Mat3f lift_flow(const cv::Mat2f& flow, const cv::Mat1f& depth, const CanonicalGrid& grid) {
+  // grid.point(u + fx, v + fy, depth there) - grid.point(u, v, depth here), term by term:
+  // the grid's x and y are linear in u and v.
+  const float inv = static_cast<float>(1 / grid.px_per_cm);
+  const int stride = static_cast<int>(depth.step1());
   cv::Mat3f delta(flow.size());
   for (int v = 0; v < flow.rows; ++v)
     for (int u = 0; u < flow.cols; ++u) {
-      const cv::Point2f to(u + flow(v, u)[0], v + flow(v, u)[1]);
-      const cv::Point3f a = grid.point(float(u), float(v), depth(v, u));
-      const cv::Point3f b = grid.point(to.x, to.y, sample_depth(depth, to));
-      delta(v, u) = {b.x - a.x, b.y - a.y, b.z - a.z};
+      const cv::Vec2f f = flow(v, u);
+      const float to =
+          bilinear(depth[0], bilinear_tap(depth.size(), stride, cv::Point2f(u + f[0], v + f[1])));
+      delta(v, u) = {f[0] * inv, -f[1] * inv, to - depth(v, u)};
     }
   return delta;
 }

@@ -88,12 +88,16 @@ int iterate(RofState& st, const cv::Mat1f& g, const Steps& k, int max_iterations
   constexpr int kCheckEvery = 3;
   const double tol2 = tolerance * tolerance * k.theta * k.theta;
   for (int it = 0; it < max_iterations; ++it) {
-    for (int y = y0; y < y1; ++y)
+    // One sweep: row y's dual step reads f_bar on rows y and y + 1, which the primal steps
+    // of rows above have not touched yet, and row y's primal step needs the duals of rows
+    // y and y - 1, just made: the two half-steps of Alg. 3 interleave row by row, each
+    // row's planes still in cache.
+    for (int y = y0; y < y1; ++y) {
       dual_row(st.f_bar[y] + x0, st.f_bar[y + 1] + x0, st.ex[y] + x0, st.ey[y] + x0,
                st.px[y + 1] + 1 + x0, st.py[y + 1] + 1 + x0, n, k);
-    for (int y = y0; y < y1; ++y)
       primal_row(st.px[y + 1] + 1 + x0, st.py[y + 1] + 1 + x0, st.py[y] + 1 + x0, g[y] + x0,
                  st.m[y] + x0, st.f[y] + x0, st.f_bar[y] + x0, n, k);
+    }
     if (tolerance <= 0 || (it + 1) % kCheckEvery) continue;
     double change = 0, size = 0;
     for (int y = y0; y < y1; ++y) {
