@@ -97,7 +97,8 @@ FrameFormat RenderStage::configure(const FrameFormat& input) {
 
   // The texture buffer: the grid, then two rows of interior colour for interior triangles.
   texture_.create(base_.rows + 2, base_.cols);
-  texture_.rowRange(base_.rows, base_.rows + 2).setTo(params_.mouth_colour);
+  const cv::Vec3f& m = params_.mouth_colour;
+  texture_.rowRange(base_.rows, base_.rows + 2).setTo(cv::Vec4f(m[0], m[1], m[2], 0));
   gain_ = {0, 0, 0};
   last_.release();
   FrameFormat out = input;
@@ -149,7 +150,8 @@ void RenderStage::draw(const FrameRecord& frame, cv::Mat3b& out) {
   }
   triangles_ = mesh_.triangles;
   if (deform) mark_mouth_interior(deformed);
-  frame.texture.copyTo(texture_.rowRange(0, base_.rows));
+  cv::Mat4f grid = texture_.rowRange(0, base_.rows);
+  cv::cvtColor(frame.texture, grid, cv::COLOR_BGR2BGRA);
   raster_.render(vertices_, triangles_, uv_, texture_, compose(to_driver_, *frame.pose),
                  frame.camera, out.size());
 
@@ -172,12 +174,16 @@ void RenderStage::draw(const FrameRecord& frame, cv::Mat3b& out) {
   // Colour match: per-channel gain taking the puppet's mean colour over the fully covered
   // pixels to the driver's there (its skin under the same light), smoothed over time.
   cv::Vec3d sum_puppet(0, 0, 0), sum_driver(0, 0, 0);
-  for (int y = 0; y < r.height; ++y)
+  for (int y = 0; y < r.height; ++y) {
+    const float* a = cov[y];
+    const cv::Vec3f* c = colour[y];
+    const cv::Vec3b* d = dst[y];
     for (int x = 0; x < r.width; ++x)
-      if (cov(y, x) >= 1) {
-        sum_puppet += cv::Vec3d(colour(y, x));
-        sum_driver += cv::Vec3d(dst(y, x));
+      if (a[x] >= 1) {
+        sum_puppet += cv::Vec3d(c[x]);
+        sum_driver += cv::Vec3d(d[x]);
       }
+  }
   for (int k = 0; k < 3; ++k) {
     if (sum_puppet[k] <= 0) continue;
     const float g = static_cast<float>(std::clamp(sum_driver[k] / sum_puppet[k], 0.5, 2.0));
@@ -185,24 +191,28 @@ void RenderStage::draw(const FrameRecord& frame, cv::Mat3b& out) {
                              : static_cast<float>(params_.colour_smoothing * gain_[k] +
                                                   (1 - params_.colour_smoothing) * g);
   }
-  // Feathered edge: the coverage eroded and blurred, never beyond the coverage itself.
-  cv::Mat1f alpha = cov;
+  // Feathered edge: the coverage eroded and blurred, never beyond the coverage itself. The
+  // erosion runs on the coverage in 16ths (exact, and 4x the lanes of float).
   const int f = cvRound(params_.feather_px);
   if (f > 0) {
-    cv::Mat1f soft;
-    cv::erode(cov, soft, cv::getStructuringElement(cv::MORPH_ELLIPSE, {f + 1, f + 1}));
-    cv::GaussianBlur(soft, soft, {2 * f + 1, 2 * f + 1}, f / 2.0);
-    alpha = cv::min(soft, cov);
+    cov.convertTo(coverage16_, CV_8U, 16);
+    cv::erode(coverage16_, coverage16_,
+              cv::getStructuringElement(cv::MORPH_ELLIPSE, {f + 1, f + 1}));
+    coverage16_.convertTo(soft_, CV_32F, 1 / 16.0);
+    cv::GaussianBlur(soft_, soft_, {2 * f + 1, 2 * f + 1}, f / 2.0);
   }
-  for (int y = 0; y < r.height; ++y)
+  for (int y = 0; y < r.height; ++y) {
+    const float* a_cov = cov[y];
+    const float* a_soft = f > 0 ? soft_[y] : a_cov;
+    const cv::Vec3f* c = colour[y];
+    cv::Vec3b* o = dst[y];
     for (int x = 0; x < r.width; ++x) {
-      const float a = alpha(y, x);
+      const float a = std::min(a_soft[x], a_cov[x]);
       if (a <= 0) continue;
-      cv::Vec3b& o = dst(y, x);
-      const cv::Vec3f& c = colour(y, x);
       for (int k = 0; k < 3; ++k)
-        o[k] = cv::saturate_cast<uchar>(a * gain_[k] * c[k] + (1 - a) * o[k]);
+        o[x][k] = cv::saturate_cast<uchar>(a * gain_[k] * c[x][k] + (1 - a) * o[x][k]);
     }
+  }
 }
 
 void RenderStage::process(FrameRecord& frame) {

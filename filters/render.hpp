@@ -60,8 +60,10 @@ class RenderStage : public Stage {
   std::vector<cv::Point3f> vertices_;
   std::vector<cv::Point2f> uv_;
   std::vector<cv::Vec3i> triangles_;
-  cv::Mat3f texture_;        // the frame's texture over the grid, plus a row of interior colour
+  cv::Mat4f texture_;  // the frame's texture over the grid (padded BGR), two rows of interior colour
   cv::Vec3f gain_{0, 0, 0};  // colour match, per channel (0: not yet measured)
+  cv::Mat1b coverage16_;     // the feather's scratch: coverage in 16ths, eroded
+  cv::Mat1f soft_;           // the feathered alpha before its clamp to the coverage
   Rasterizer raster_;
   cv::Mat3b last_;  // the last output, for "hold"
 };

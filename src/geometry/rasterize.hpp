@@ -59,13 +59,15 @@ class ScreenTriangle {
     v_ = {a, b, c};
     area_ = edge(a, b, c);
     if (area_ == 0) return false;
-    // Scan with positive area; the visitor still gets weights in the caller's vertex order.
+    // Scan with positive area: a clockwise triangle's edges run the other way (the same
+    // lines, so the same edge values negated), and edge i stays opposite the caller's vertex i.
     flipped_ = area_ < 0;
-    if (flipped_) std::swap(v_[1], v_[2]), area_ = -area_;
+    const std::int64_t sign = flipped_ ? -1 : 1;
+    area_ *= sign;
     for (int i = 0; i < 3; ++i) {
       const SnappedPoint p = v_[(i + 1) % 3], q = v_[(i + 2) % 3];
-      dx_[i] = std::int64_t{q.x} - p.x;
-      dy_[i] = std::int64_t{q.y} - p.y;
+      dx_[i] = sign * (std::int64_t{q.x} - p.x);
+      dy_[i] = sign * (std::int64_t{q.y} - p.y);
       // Top-left rule: with y down and positive area, top edges run +x and left edges -y;
       // a centre exactly on any other edge belongs to the neighbour across it.
       bias_[i] = (dy_[i] < 0 || (dy_[i] == 0 && dx_[i] > 0)) ? 0 : -1;
@@ -89,14 +91,11 @@ class ScreenTriangle {
     for (int i = 0; i < 3; ++i)
       row[i] = at(i, std::int64_t{r.x} * kSubpixel, std::int64_t{r.y} * kSubpixel);
     const float inv_area = 1.f / static_cast<float>(area_);
-    const int b = flipped_ ? 2 : 1, c = flipped_ ? 1 : 2;
     for (int y = r.y; y < r.br().y; ++y) {
       std::int64_t e0 = row[0], e1 = row[1], e2 = row[2];
       for (int x = r.x; x < r.br().x; ++x) {
-        if (((e0 + bias_[0]) | (e1 + bias_[1]) | (e2 + bias_[2])) >= 0) {
-          const float w[3] = {e0 * inv_area, e1 * inv_area, e2 * inv_area};
-          visit(x, y, w[0], w[b], w[c]);
-        }
+        if (((e0 + bias_[0]) | (e1 + bias_[1]) | (e2 + bias_[2])) >= 0)
+          visit(x, y, e0 * inv_area, e1 * inv_area, e2 * inv_area);
         e0 -= dy_[0] * kSubpixel, e1 -= dy_[1] * kSubpixel, e2 -= dy_[2] * kSubpixel;
       }
       for (int i = 0; i < 3; ++i) row[i] += dx_[i] * kSubpixel;

@@ -3,7 +3,9 @@
 #include <algorithm>
 #include <bit>
 #include <cmath>
+#include <cstring>
 #include <stdexcept>
+#include <type_traits>
 
 #include <opencv2/core/utility.hpp>
 #include <opencv2/imgproc.hpp>
@@ -35,18 +37,60 @@ void for_each_band(cv::Rect bounds, Body&& body) {
       bands);
 }
 
+// An image's pixels as a pointer and row step, copied into the drawing loop's locals (a
+// cv::Mat's fields would be reloaded after every store through the image).
 template <class T>
-cv::Vec3f bilinear(const cv::Mat_<T>& image, float u, float v) {
+struct Pixels {
+  explicit Pixels(const cv::Mat& m) : data(m.data), step(m.step[0]), cols(m.cols), rows(m.rows) {}
+  T* row(int y) const { return reinterpret_cast<T*>(data + step * y); }
+  T& operator()(int y, int x) const { return row(y)[x]; }
+  uchar* data;
+  size_t step;
+  int cols, rows;
+};
+
+// The top-left of the 2 x 2 texels around (u, v), clamped to the image, and the weights.
+template <class T>
+void taps(const Pixels<T>& image, float& u, float& v, int& x, int& y) {
   u = std::clamp(u, 0.f, static_cast<float>(image.cols - 1));
   v = std::clamp(v, 0.f, static_cast<float>(image.rows - 1));
-  const int x = std::min(static_cast<int>(u), image.cols - 2);
-  const int y = std::min(static_cast<int>(v), image.rows - 2);
-  const float fx = u - x, fy = v - y;
-  const T* r0 = image[y] + x;
-  const T* r1 = image[y + 1] + x;
+  x = std::min(static_cast<int>(u), image.cols - 2);
+  y = std::min(static_cast<int>(v), image.rows - 2);
+  u -= x, v -= y;
+}
+
+template <class T>
+cv::Vec3f bilinear(const Pixels<const T>& image, float u, float v) {
+  int x, y;
+  taps(image, u, v, x, y);
+  const float fx = u, fy = v;
+  const T* r0 = image.row(y) + x;
+  const T* r1 = image.row(y + 1) + x;
   const cv::Vec3f top = cv::Vec3f(r0[0]) * (1 - fx) + cv::Vec3f(r0[1]) * fx;
   const cv::Vec3f bottom = cv::Vec3f(r1[0]) * (1 - fx) + cv::Vec3f(r1[1]) * fx;
   return top * (1 - fy) + bottom * fy;
+}
+
+// A padded float texel as one 4-lane vector (the GCC/Clang vector extension: SSE on
+// baseline x86-64), so each of the four taps is one load; per lane the same operations, in
+// the same order, as the 3-channel lookup above.
+using Lanes = float __attribute__((vector_size(16)));
+
+cv::Vec3f bilinear(const Pixels<const cv::Vec4f>& image, float u, float v) {
+  int x, y;
+  taps(image, u, v, x, y);
+  const float fx = u, fy = v;
+  const auto tap = [](const cv::Vec4f& p) {
+    Lanes l;
+    std::memcpy(&l, p.val, sizeof l);
+    return l;
+  };
+  const cv::Vec4f* r0 = image.row(y) + x;
+  const cv::Vec4f* r1 = image.row(y + 1) + x;
+  const Lanes top = tap(r0[0]) * (1 - fx) + tap(r0[1]) * fx;
+  const Lanes bottom = tap(r1[0]) * (1 - fx) + tap(r1[1]) * fx;
+  const Lanes m = top * (1 - fy) + bottom * fy;
+  return {m[0], m[1], m[2]};
 }
 
 }  // namespace
@@ -125,6 +169,8 @@ void Rasterizer::draw(const std::vector<cv::Vec3i>& triangles, Shade&& shade) {
   for (size_t i = 0; i < tiles; ++i) bins_[i].clear();
   for_each_band(bounds_, [&](cv::Rect band) {
     ScreenTriangle tri;
+    const Pixels<float> depth(inv_depth_);
+    const Pixels<Pixel> colour(colour_);
     for (size_t i = 0; i < triangles.size(); ++i) {
       const cv::Vec3i& t = triangles[i];
       // Binned by its reach including sub-samples: the bands own disjoint tile rows.
@@ -139,14 +185,15 @@ void Rasterizer::draw(const std::vector<cv::Vec3i>& triangles, Shade&& shade) {
       if (r.empty() || !setup(t, tri)) continue;
       const float z0 = projected_[t[0]].inv_z, z1 = projected_[t[1]].inv_z,
                   z2 = projected_[t[2]].inv_z;
+      const auto texel = shade(t);
       tri.for_each_pixel(r, [&](int x, int y, float w0, float w1, float w2) {
         const float iz = w0 * z0 + w1 * z1 + w2 * z2;
-        float& d = inv_depth_(y, x);
+        float& d = depth(y, x);
         if (iz <= d) return;
         d = iz;
         // Attributes are linear in screen space only after division by z.
         const float s = 1 / iz;
-        colour_.at<Pixel>(y, x) = shade(t, w0 * z0 * s, w1 * z1 * s, w2 * z2 * s);
+        colour(y, x) = texel(w0 * z0 * s, w1 * z1 * s, w2 * z2 * s);
       });
     }
   });
@@ -215,21 +262,28 @@ void Rasterizer::render(const std::vector<cv::Point3f>& vertices,
                         cv::Size size, const RasterOptions& options) {
   if (uv.size() != vertices.size())
     throw std::invalid_argument("render: one texture coordinate per vertex needed");
-  if (texture.type() != CV_8UC3 && texture.type() != CV_32FC3)
-    throw std::invalid_argument("render: texture must be CV_8UC3 or CV_32FC3");
+  if (texture.type() != CV_8UC3 && texture.type() != CV_32FC3 && texture.type() != CV_32FC4)
+    throw std::invalid_argument("render: texture must be CV_8UC3, CV_32FC3 or CV_32FC4");
   if (texture.cols < 2 || texture.rows < 2)
     throw std::invalid_argument("render: texture smaller than 2x2");
-  begin(vertices, triangles, pose, camera, size, texture.type(), options);
+  begin(vertices, triangles, pose, camera, size, texture.depth() == CV_8U ? CV_8UC3 : CV_32FC3,
+        options);
   const auto textured = [&]<class T>(const cv::Mat_<T>& tex) {
-    draw<T>(triangles, [&](const cv::Vec3i& t, float b0, float b1, float b2) {
-      const cv::Point2f p = b0 * uv[t[0]] + b1 * uv[t[1]] + b2 * uv[t[2]];
-      return T(bilinear(tex, p.x, p.y));
+    using Pixel = std::conditional_t<std::is_same_v<T, cv::Vec3b>, cv::Vec3b, cv::Vec3f>;
+    const Pixels<const T> texels(tex);
+    draw<Pixel>(triangles, [&](const cv::Vec3i& t) {
+      return [&texels, a = uv[t[0]], b = uv[t[1]], c = uv[t[2]]](float b0, float b1, float b2) {
+        const cv::Point2f p = b0 * a + b1 * b + b2 * c;
+        return Pixel(bilinear(texels, p.x, p.y));
+      };
     });
   };
   if (texture.type() == CV_8UC3)
     textured(cv::Mat3b(texture));
-  else
+  else if (texture.type() == CV_32FC3)
     textured(cv::Mat3f(texture));
+  else
+    textured(cv::Mat4f(texture));
 }
 
 void Rasterizer::render_shaded(const std::vector<cv::Point3f>& vertices,
@@ -244,11 +298,14 @@ void Rasterizer::render_shaded(const std::vector<cv::Point3f>& vertices,
   const cv::Matx33f R = pose.R;
   for (size_t i = 0; i < normals.size(); ++i)
     normals_[i] = R * cv::Vec3f(normals[i].x, normals[i].y, normals[i].z);
-  draw<cv::Vec3b>(triangles, [&](const cv::Vec3i& t, float b0, float b1, float b2) {
-    const cv::Vec3f n = b0 * normals_[t[0]] + b1 * normals_[t[1]] + b2 * normals_[t[2]];
-    const float lambert =
-        std::max(0.f, n.dot(light.towards_light)) / std::max(1e-6f, std::sqrt(n.dot(n)));
-    return cv::Vec3b(light.albedo * (light.ambient + light.diffuse * lambert));
+  draw<cv::Vec3b>(triangles, [&](const cv::Vec3i& t) {
+    return [&light, a = normals_[t[0]], b = normals_[t[1]], c = normals_[t[2]]](float b0, float b1,
+                                                                                float b2) {
+      const cv::Vec3f n = b0 * a + b1 * b + b2 * c;
+      const float lambert =
+          std::max(0.f, n.dot(light.towards_light)) / std::max(1e-6f, std::sqrt(n.dot(n)));
+      return cv::Vec3b(light.albedo * (light.ambient + light.diffuse * lambert));
+    };
   });
 }
 

@@ -33,8 +33,10 @@ struct Light {
 class Rasterizer {
  public:
   /// Textured: `uv` holds each vertex's texture position (column, row, pixel centres at
-  /// integers), looked up bilinearly in `texture` (CV_8UC3 or CV_32FC3; the colour output
-  /// has its type). Throws std::invalid_argument for mismatched sizes or another type.
+  /// integers), looked up bilinearly in `texture`: CV_8UC3, or float as CV_32FC3 or CV_32FC4
+  /// (BGR and an unused channel: each tap one vector load, the same colour as CV_32FC3).
+  /// The colour output is CV_8UC3 or CV_32FC3 accordingly. Throws std::invalid_argument for
+  /// mismatched sizes or another type.
   void render(const std::vector<cv::Point3f>& vertices, const std::vector<cv::Vec3i>& triangles,
               const std::vector<cv::Point2f>& uv, const cv::Mat& texture, const Pose& pose,
               const Camera& camera, cv::Size size, const RasterOptions& options = {});
@@ -69,6 +71,8 @@ class Rasterizer {
   cv::Rect bounds_of(const cv::Vec3i& t, cv::Rect band, int margin) const;
   /// The triangle as it would be drawn, or false when it is degenerate or culled.
   bool setup(const cv::Vec3i& t, ScreenTriangle& tri) const;
+  /// shade(t) gives triangle t's colour as a function of its perspective-correct
+  /// barycentric weights, (b0, b1, b2) -> Pixel.
   template <class Pixel, class Shade>
   void draw(const std::vector<cv::Vec3i>& triangles, Shade&& shade);
   template <class Pixel>

@@ -193,6 +193,26 @@ TEST_CASE("textured quad: checkerboard lookup matches the analytic image", "[ras
   CHECK(r.inverse_depth()(c) == Approx(n.dot(ray) / d).epsilon(1e-4));
 }
 
+TEST_CASE("textured quad: a padded 4-channel float texture draws the same colours",
+          "[rasterizer]") {
+  const cv::Rect2f uv(0, 0, 255, 255);
+  cv::Mat3f tex3;
+  checkerboard(256, 16).convertTo(tex3, CV_32F);
+  cv::GaussianBlur(tex3, tex3, {0, 0}, 3);  // fractional texels, so rounding would show
+  cv::Mat4f tex4;
+  cv::cvtColor(tex3, tex4, cv::COLOR_BGR2BGRA);
+  Mesh m;
+  add_quad(m, 16, 12, 0, uv, 12);
+  const Pose pose = pose_from_angles({25, -15, 10}, {1, -0.5, 40});
+  Rasterizer three, four;
+  three.render(m.vertices, m.triangles, m.uv, tex3, pose, kCamera, kSize);
+  four.render(m.vertices, m.triangles, m.uv, tex4, pose, kCamera, kSize);
+  REQUIRE(four.colour().type() == CV_32FC3);
+  REQUIRE(cv::countNonZero(three.coverage()) > 10000);
+  CHECK(cv::norm(three.colour(), four.colour(), cv::NORM_INF) == 0);
+  CHECK(cv::norm(three.coverage(), four.coverage(), cv::NORM_INF) == 0);
+}
+
 TEST_CASE("perspective-correct interpolation on a strongly foreshortened plane", "[rasterizer]") {
   // Two triangles only, tilted 70 degrees: an affine (screen-linear) lookup is badly wrong.
   const float w = 20, h = 40;
