@@ -103,12 +103,13 @@ inline void rotate_between(const float* a, const float* b, float* v) {
 }
 
 // Gauss-Newton on the tangential part of q - M(s, t) from p: the foot point of q on the
-// surface, its tap and the offset q - M there.
-inline BilinearTap foot_point(const GridSurface& s, const float* q, cv::Point2f& p, float* offset) {
+// surface, its tap and the offset q - M there; m is left at the frame of the last step.
+inline BilinearTap foot_point(const GridSurface& s, const float* q, cv::Point2f& p, float* offset,
+                              SurfaceFrame& m) {
   const cv::Size size = s.points.size();
   const SurfaceFrame* frames = s.frames.data();
   for (int it = 0;; ++it) {
-    const SurfaceFrame m = bilinear_packed(frames, bilinear_tap(size, size.width, p));
+    m = bilinear_packed(frames, bilinear_tap(size, size.width, p));
     const float r[3] = {q[0] - m.point[0], q[1] - m.point[1], q[2] - m.point[2]};
     float su = dot3(m.step_u, r), sv = dot3(m.step_v, r);
     const float n = std::sqrt(su * su + sv * sv);
@@ -134,7 +135,8 @@ SurfacePoint locate_on_surface(const GridSurface& s, const cv::Vec3f& q, cv::Poi
                                BilinearTap* tap) {
   SurfacePoint out;
   const float qf[3] = {q[0], q[1], q[2]};
-  const BilinearTap t = foot_point(s, qf, p, out.offset.val);
+  SurfaceFrame m;
+  const BilinearTap t = foot_point(s, qf, p, out.offset.val, m);
   if (tap) *tap = t;
   out.position = p;
   return out;
@@ -147,7 +149,6 @@ DeformationTransfer::DeformationTransfer(GridSurface driver, GridSurface puppet,
   raw_ = cv::Mat1f::zeros(size);
   direction_ = cv::Mat3f::zeros(size);
   displacement_ = cv::Mat3f::zeros(size);
-  foot_ = cv::Mat2f(size, cv::Vec2f::all(std::numeric_limits<float>::quiet_NaN()));
   const cv::Size dsize = driver_.points.size();
   at_foot_.resize(dsize.area());
   for (int v = 0; v < dsize.height; ++v)
@@ -165,6 +166,7 @@ DeformationTransfer::DeformationTransfer(GridSurface driver, GridSurface puppet,
       taps_.push_back(bilinear_tap(dsize, dsize.width, cv::Point2f(corr_.puppet_to_driver(v, u))));
       driver_at_.push_back(bilinear(driver_.points[0], taps_.back()));
     }
+  tracks_.assign(pixels_.size(), FootTrack{});
 }
 
 // The raw magnitudes f of puppet mask pixels [begin, end), the loop of a frame. (Dispatched
@@ -175,28 +177,34 @@ void DeformationTransfer::magnitudes(const cv::Mat3f& delta, int begin, int end)
   const cv::Vec3f* P = puppet_.points[0];
   float* raw = raw_[0];
   cv::Vec3f* dir_out = direction_[0];
-  cv::Vec2f* feet = foot_[0];
   for (int k = begin; k < end; ++k) {
     const int i = pixels_[k];
+    FootTrack& track = tracks_[k];
     const Float3 d = bilinear_packed(D, taps_[k]);
     const float len = std::sqrt(dot3(d.v, d.v));
     if (len < 1e-6f) {
       raw[i] = 0;
       dir_out[i] = {0, 0, 0};
-      feet[i] = cv::Vec2f::all(std::numeric_limits<float>::quiet_NaN());
+      track.tracked = false;
       continue;
     }
     const cv::Vec3f& x = driver_at_[k];
     const float q[3] = {x[0] + d.v[0], x[1] + d.v[1], x[2] + d.v[2]};
-    // From the last frame's foot point: the face moves little between frames, so GN
-    // usually stops at its first sample there.
+    // From the last frame's foot point moved by the last frame's tangent frame along q's
+    // motion since (its first Gauss-Newton step without a lookup): GN then mostly stops at
+    // its first sample. Without a last frame, from the driver position itself.
     const BilinearTap& t = taps_[k];
-    cv::Point2f foot = std::isnan(feet[i][0]) ? cv::Point2f(float(t.offset % t.stride) + t.fx,
-                                                            float(t.offset / t.stride) + t.fy)
-                                              : cv::Point2f(feet[i]);
+    cv::Point2f foot(float(t.offset % t.stride) + t.fx, float(t.offset / t.stride) + t.fy);
+    if (track.tracked) {
+      const float dq[3] = {q[0] - track.q[0], q[1] - track.q[1], q[2] - track.q[2]};
+      foot = track.foot + cv::Point2f(dot3(track.frame.step_u, dq), dot3(track.frame.step_v, dq));
+    }
     float offset[3];
-    const AtFoot at = bilinear_packed(at_foot_.data(), foot_point(driver_, q, foot, offset));
-    feet[i] = foot;
+    const AtFoot at =
+        bilinear_packed(at_foot_.data(), foot_point(driver_, q, foot, offset, track.frame));
+    track.tracked = true;
+    track.foot = foot;
+    std::copy(q, q + 3, track.q);
     // What is left of q off the driver's surface goes along in the puppet's local frame.
     rotate_between(at.driver_normal, at.puppet_normal, offset);
     const float inv = 1 / len;

@@ -93,8 +93,15 @@ class DeformationTransfer {
     float puppet_point[3], puppet_normal[3], driver_normal[3];
   };
   std::vector<AtFoot> at_foot_;
-  // The last frame's foot points (driver grid), NaN where there was none: GN starts there.
-  cv::Mat2f foot_;
+  // Per mask pixel, the last frame's foot point (driver grid), q and the surface frame GN
+  // ended with: where this frame's search starts.
+  struct FootTrack {
+    bool tracked = false;
+    cv::Point2f foot;
+    float q[3];
+    SurfaceFrame frame;
+  };
+  std::vector<FootTrack> tracks_;
   RofState rof_;
   cv::Mat1f raw_;
   cv::Mat3f direction_, displacement_;
