@@ -124,6 +124,7 @@ class ScreenTriangle {
   static constexpr int kSampleReach = 120;
 
  private:
+  friend class SampleMasks;
   static std::int64_t edge(SnappedPoint p, SnappedPoint q, SnappedPoint s) {
     return (std::int64_t{q.x} - p.x) * (std::int64_t{s.y} - p.y) -
            (std::int64_t{q.y} - p.y) * (std::int64_t{s.x} - p.x);
@@ -137,6 +138,50 @@ class ScreenTriangle {
   std::array<SnappedPoint, 3> v_;
   std::int64_t area_ = 0, dx_[3] = {}, dy_[3] = {}, bias_[3] = {};
   bool flipped_ = false;
+};
+
+/// ScreenTriangle::sample_mask for many pixels of one triangle, the same masks: each edge's
+/// 16 sub-sample offsets computed once, the tests in 32-bit lanes (four at a time, with the
+/// GCC/Clang vector extension). That is exact while the triangle spans less than 2^21
+/// sub-pixels (8192 px) per axis: the offsets stay below 2^29 in magnitude, and an edge value
+/// beyond that decides every sample alone. Larger triangles take the 64-bit path.
+class SampleMasks {
+ public:
+  explicit SampleMasks(const ScreenTriangle& t) : t_(t) {
+    narrow_ = true;
+    for (int i = 0; i < 3; ++i) narrow_ &= std::max(std::abs(t.dx_[i]), std::abs(t.dy_[i])) < kWide;
+    if (!narrow_) return;
+    for (int i = 0; i < 3; ++i)
+      for (int s = 0; s < 16; ++s) {
+        const int ox = 16 * s - ScreenTriangle::kSampleReach,
+                  oy = 16 * (7 * s % 16) - ScreenTriangle::kSampleReach;
+        offset_[i][s / 4][s % 4] = static_cast<std::int32_t>(t.dx_[i] * oy - t.dy_[i] * ox);
+      }
+  }
+
+  std::uint16_t operator()(int x, int y) const {
+    if (!narrow_) return t_.sample_mask(x, y);
+    Lanes covered = {0, 0, 0, 0};
+    std::int32_t e[3];
+    for (int i = 0; i < 3; ++i)
+      e[i] = static_cast<std::int32_t>(std::clamp<std::int64_t>(
+          t_.at(i, std::int64_t{x} * kSubpixel, std::int64_t{y} * kSubpixel) + t_.bias_[i],
+          -kDecides, kDecides));
+    for (int q = 0; q < 4; ++q) {
+      // A sample is in when all three edge values are >= 0: their OR has no sign bit.
+      const Lanes v = (e[0] + offset_[0][q]) | (e[1] + offset_[1][q]) | (e[2] + offset_[2][q]);
+      const Lanes bits = {1 << (4 * q), 2 << (4 * q), 4 << (4 * q), 8 << (4 * q)};
+      covered |= (v >= 0) & bits;
+    }
+    return static_cast<std::uint16_t>(covered[0] | covered[1] | covered[2] | covered[3]);
+  }
+
+ private:
+  using Lanes = std::int32_t __attribute__((vector_size(16)));
+  static constexpr std::int64_t kWide = std::int64_t{1} << 21, kDecides = std::int64_t{1} << 29;
+  const ScreenTriangle& t_;
+  bool narrow_;
+  Lanes offset_[3][4];  // [edge][sample / 4], lane sample % 4
 };
 
 /// Rasterizes triangles whose vertices are given as (column, row, depth) into `depth`,

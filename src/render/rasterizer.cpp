@@ -213,6 +213,27 @@ void Rasterizer::resolve_coverage(const std::vector<cv::Vec3i>& triangles) {
   cv::erode(hit, edge, cv::Mat(), {-1, -1}, 1, kIsolated);
   cv::compare(dilated, edge, edge, cv::CMP_NE);
 
+  // The edge pixels, listed row by row, and the tiles holding any: the mask read eight
+  // pixels at a time (the edge is a thin curve through mostly empty rows).
+  edge_pixels_.clear();
+  edge_tiles_.assign(tiles_.area(), 0);
+  for (int y = bounds_.y; y < bounds_.br().y; ++y) {
+    const uchar* e = edge_[y];
+    for (int x = bounds_.x; x < bounds_.br().x;) {
+      std::uint64_t eight = 0;
+      if (x + 8 <= bounds_.br().x) std::memcpy(&eight, e + x, 8);
+      if (x + 8 <= bounds_.br().x && eight == 0) {
+        x += 8;
+        continue;
+      }
+      const int end = std::min(x + 8, bounds_.br().x);
+      for (; x < end; ++x)
+        if (e[x]) {
+          edge_pixels_.emplace_back(x, y);
+          edge_tiles_[(y - bounds_.y) / kTile * tiles_.width + (x - bounds_.x) / kTile] = 1;
+        }
+    }
+  }
   const auto any_edge = [&](cv::Rect r) {
     for (int y = r.y; y < r.br().y; ++y)
       for (int x = r.x; x < r.br().x; ++x)
@@ -223,37 +244,38 @@ void Rasterizer::resolve_coverage(const std::vector<cv::Vec3i>& triangles) {
     ScreenTriangle tri;
     for (int ty = (band.y - bounds_.y) / kTile; ty * kTile < band.br().y - bounds_.y; ++ty)
       for (int tx = 0; tx < tiles_.width; ++tx) {
+        if (!edge_tiles_[ty * tiles_.width + tx]) continue;
         const cv::Rect tile =
             cv::Rect(bounds_.x + tx * kTile, bounds_.y + ty * kTile, kTile, kTile) & bounds_;
-        if (!any_edge(tile)) continue;
         // Sub-pixel triangles covering no centre count here too.
         for (const int i : bins_[ty * tiles_.width + tx]) {
           const cv::Vec3i& t = triangles[i];
           const cv::Rect r = bounds_of(t, tile, ScreenTriangle::kSampleReach);
           if (!any_edge(r) || !setup(t, tri)) continue;
+          const SampleMasks mask(tri);
           for (int y = r.y; y < r.br().y; ++y)
             for (int x = r.x; x < r.br().x; ++x)
-              if (edge_(y, x)) samples_(y, x) |= tri.sample_mask(x, y);
+              if (edge_(y, x)) samples_(y, x) |= mask(x, y);
         }
       }
   });
 
+  // Only centre-less pixels are written, only centre-covered ones read: any order will do.
   const cv::Rect image(cv::Point(), colour_.size());
-  for (int y = bounds_.y; y < bounds_.br().y; ++y)
-    for (int x = bounds_.x; x < bounds_.br().x; ++x) {
-      if (!edge_(y, x)) continue;
-      const int n = std::popcount(samples_(y, x));
-      samples_(y, x) = 0;
-      coverage_(y, x) = n / 16.f;
-      if (hit_(y, x) || n == 0) continue;
-      cv::Vec3f sum = 0;
-      int count = 0;
-      for (int dy = -1; dy <= 1; ++dy)
-        for (int dx = -1; dx <= 1; ++dx)
-          if (image.contains({x + dx, y + dy}) && hit_(y + dy, x + dx))
-            sum += cv::Vec3f(colour_.at<Pixel>(y + dy, x + dx)), ++count;
-      if (count) colour_.at<Pixel>(y, x) = Pixel(sum / count);
-    }
+  for (const cv::Point& p : edge_pixels_) {
+    const int x = p.x, y = p.y;
+    const int n = std::popcount(samples_(y, x));
+    samples_(y, x) = 0;
+    coverage_(y, x) = n / 16.f;
+    if (hit_(y, x) || n == 0) continue;
+    cv::Vec3f sum = 0;
+    int count = 0;
+    for (int dy = -1; dy <= 1; ++dy)
+      for (int dx = -1; dx <= 1; ++dx)
+        if (image.contains({x + dx, y + dy}) && hit_(y + dy, x + dx))
+          sum += cv::Vec3f(colour_.at<Pixel>(y + dy, x + dx)), ++count;
+    if (count) colour_.at<Pixel>(y, x) = Pixel(sum / count);
+  }
 }
 
 void Rasterizer::render(const std::vector<cv::Point3f>& vertices,

@@ -86,8 +86,10 @@ class Rasterizer {
   std::vector<cv::Vec3f> normals_;  // camera frame
   cv::Mat1b hit_, edge_, dilated_;  // scratch for the coverage pass
   cv::Mat_<std::uint16_t> samples_;
-  cv::Size tiles_;                      // tiles over bounds_
-  std::vector<std::vector<int>> bins_;  // triangles reaching each tile
+  std::vector<cv::Point> edge_pixels_;    // the coverage pass's pixels, row by row
+  std::vector<std::uint8_t> edge_tiles_;  // per tile: holds any of them
+  cv::Size tiles_;                        // tiles over bounds_
+  std::vector<std::vector<int>> bins_;    // triangles reaching each tile
 };
 
 }  // namespace persona

@@ -282,6 +282,36 @@ TEST_CASE("overlapping quads: the nearer one wins whatever the drawing order", "
   }
 }
 
+TEST_CASE("sub-sample masks: the 32-bit lanes give the 64-bit masks", "[rasterizer]") {
+  // Triangles from a pixel to past the 8192 px where the 64-bit path takes over, either
+  // winding; pixels over their bounding box and beyond (edge values that decide alone).
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<float> unit(0, 1);
+  int compared = 0, partial = 0, mismatched = 0;
+  for (const float extent : {1.5f, 6.f, 40.f, 3000.f, 12000.f, 60000.f})
+    for (int k = 0; k < 40; ++k) {
+      const cv::Point2f o(unit(rng) * 100, unit(rng) * 100);
+      const auto corner = [&] { return o + extent * cv::Point2f(unit(rng), unit(rng)); };
+      const SnappedPoint a = snap(corner()), b = snap(corner()), c = snap(corner());
+      ScreenTriangle tri;
+      if (!tri.set(a, b, c)) continue;
+      const SampleMasks masks(tri);
+      for (int n = 0; n < 300; ++n) {
+        // Mostly near a vertex, where edges cross pixels.
+        const SnappedPoint v = n % 3 == 0 ? a : n % 3 == 1 ? b : c;
+        const int spread = n < 200 ? 3 : static_cast<int>(extent) + 3;
+        const int x = (v.x >> 8) + static_cast<int>((unit(rng) - 0.5f) * 2 * spread);
+        const int y = (v.y >> 8) + static_cast<int>((unit(rng) - 0.5f) * 2 * spread);
+        const std::uint16_t exact = tri.sample_mask(x, y);
+        mismatched += masks(x, y) != exact;
+        ++compared, partial += exact != 0 && exact != 0xffff;
+      }
+    }
+  CHECK(mismatched == 0);
+  CHECK(compared > 60000);
+  CHECK(partial > 3000);
+}
+
 TEST_CASE("shared edges: a triangulated rectangle covers every pixel exactly once",
           "[rasterizer]") {
   // Vertices on a 10-pixel lattice (edges through pixel centres: every tie of the fill rule)
