@@ -10,6 +10,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "face/landmarks.hpp"
+#include "math/simd_dispatch.hpp"
 #include "math/tps.hpp"
 
 namespace persona {
@@ -63,6 +64,29 @@ std::vector<cv::Mat1f> visibility_pyramid(const cv::Mat1b& visible, int levels, 
     if (l > 0) cv::pyrDown(g, g);
   }
   return v;
+}
+
+// Steps per gray level of the stored bands (a power of two: exact to undo).
+constexpr float kBandSteps = 128;
+
+// sum += k (R band_c, R) over one run: the four planes of sum (channels, then R) each n long.
+PERSONA_SIMD_DISPATCH void add_photo(float k, const float* __restrict response,
+                                     const std::int16_t* __restrict b0,
+                                     const std::int16_t* __restrict b1,
+                                     const std::int16_t* __restrict b2, float* __restrict sum,
+                                     int n) {
+  float* __restrict s0 = sum;
+  float* __restrict s1 = sum + n;
+  float* __restrict s2 = sum + 2 * n;
+  float* __restrict den = sum + 3 * n;
+  for (int x = 0; x < n; ++x) {
+    const float t = k * response[x];
+    const float tb = t * (1 / kBandSteps);
+    s0[x] += tb * b0[x];
+    s1[x] += tb * b1[x];
+    s2[x] += tb * b2[x];
+    den[x] += t;
+  }
 }
 
 // The pixels of each level the blend must compute for the finest level to be exact on
@@ -121,15 +145,14 @@ ExpressionTexture::ExpressionTexture(const PersonaModel& model, const TexturePar
         while (x < region[l].cols && region[l](y, x)) ++x;
         runs_[l].push_back({y, x0, x});
       }
-  // Packs an image's region pixels of level l, in run order.
-  const auto pack = [&](int l, const auto& value) {
-    Packed out;
+  pixels_.assign(L, 0);
+  for (int l = 1; l < L; ++l)
+    for (const Run& r : runs_[l]) pixels_[l] += r.x1 - r.x0;
+  // Calls f(region pixel index, y, x) over level l's region, in run order.
+  const auto each = [&](int l, const auto& f) {
+    int p = 0;
     for (const Run& r : runs_[l])
-      for (int x = r.x0; x < r.x1; ++x) {
-        const cv::Vec4f v = value(r.y, x);
-        out.insert(out.end(), v.val, v.val + 4);
-      }
-    return out;
+      for (int x = r.x0; x < r.x1; ++x) f(p++, r.y, x);
   };
 
   bands_.resize(n);
@@ -152,9 +175,15 @@ ExpressionTexture::ExpressionTexture(const PersonaModel& model, const TexturePar
           cv::pow(one.responses[0][l], params.weights.alpha, response);
         const cv::Mat1f R = response.mul(vis[i][l]);
         const cv::Mat3f band = pyramids[i][l];
-        bands_[i][l] = pack(l, [&](int y, int x) {
-          const cv::Vec3f w = R(y, x) * band(y, x);
-          return cv::Vec4f(w[0], w[1], w[2], R(y, x));
+        Band& b = bands_[i][l];
+        const int m = pixels_[l];
+        b.response.resize(m);
+        b.band.resize(3 * m);
+        each(l, [&](int p, int y, int x) {
+          b.response[p] = R(y, x);
+          for (int c = 0; c < 3; ++c)
+            b.band[c * m + p] = static_cast<std::int16_t>(
+                std::clamp(cvRound(band(y, x)[c] * kBandSteps), -32767, 32767));
         });
       }
     }
@@ -187,9 +216,17 @@ ExpressionTexture::ExpressionTexture(const PersonaModel& model, const TexturePar
     // is infinite there: the uniform term alone).
     blended_[l] = avg.clone();
     if (l == 0) continue;
-    uniform_[l].assign(bands_[0][l].size(), 0.f);
-    for (size_t i = 0; i < n; ++i)
-      for (size_t q = 0; q < uniform_[l].size(); ++q) uniform_[l][q] += bands_[i][l][q];
+    const int m = pixels_[l];
+    uniform_[l].assign(4 * m, 0.f);
+    float* U = uniform_[l].data();
+    for (size_t i = 0; i < n; ++i) {
+      const std::vector<float>& R = bands_[i][l].response;
+      const cv::Mat3f& band = pyramids[i][l];
+      each(l, [&](int p, int y, int x) {
+        for (int c = 0; c < 3; ++c) U[c * m + p] += R[p] * band(y, x)[c];
+        U[3 * m + p] += R[p];
+      });
+    }
   }
   scale_.assign(L, 1.0);
 }
@@ -201,34 +238,39 @@ void ExpressionTexture::blend_level(int l, const std::vector<double>& k) {
   // a time, so the sums stay in the L1 cache.
   const double u = params_.weights.tau * std::pow(double(l), -params_.weights.beta);
   const float c = static_cast<float>(scale_[l]);
-  std::vector<std::pair<const float*, float>> terms;
+  std::vector<std::pair<const Band*, float>> terms;
   terms.reserve(top_.size());
   for (size_t j = 0; j < top_.size(); ++j) {
     const float kj = static_cast<float>(c * k[j]);
-    if (kj != 0) terms.emplace_back(bands_[top_[j]][l].data(), kj);
+    if (kj != 0) terms.emplace_back(&bands_[top_[j]][l], kj);
   }
   const float cu = static_cast<float>(c * u);
-  const float* uniform = uniform_[l].data();
+  const int m = pixels_[l];
+  const float* U = uniform_[l].data();
   cv::Mat3f& out = blended_[l];
-  size_t offset = 0;  // floats into the packed arrays
+  int p = 0;  // region pixel index of the run's first pixel
   for (const Run& r : runs_[l]) {
-    const int n = 4 * (r.x1 - r.x0);
-    sum_.resize(n);
-    float* s = sum_.data();
-    for (int q = 0; q < n; ++q) s[q] = cu * uniform[offset + q];
-    for (const auto& [band, kj] : terms)
-      for (int q = 0; q < n; ++q) s[q] += kj * band[offset + q];
-    offset += n;
-    const cv::Vec3f* a = average_band_[l].ptr<cv::Vec3f>(r.y);
-    cv::Vec3f* o = out.ptr<cv::Vec3f>(r.y);
-    for (int x = r.x0; x < r.x1; ++x, s += 4) {
-      if (s[3] > 1e-30f) {
-        const float inv = 1 / s[3];
-        o[x] = {s[0] * inv, s[1] * inv, s[2] * inv};
+    const int w = r.x1 - r.x0;
+    sum_.resize(4 * w);
+    float* const s = sum_.data();
+    for (int q = 0; q < 4; ++q)
+      for (int x = 0; x < w; ++x) s[q * w + x] = cu * U[q * m + p + x];
+    for (const auto& [b, kj] : terms) {
+      const std::int16_t* band = b->band.data() + p;
+      add_photo(kj, b->response.data() + p, band, band + m, band + 2 * m, s, w);
+    }
+    const cv::Vec3f* a = average_band_[l].ptr<cv::Vec3f>(r.y) + r.x0;
+    cv::Vec3f* o = out.ptr<cv::Vec3f>(r.y) + r.x0;
+    for (int x = 0; x < w; ++x) {
+      const float den = s[3 * w + x];
+      if (den > 1e-30f) {
+        const float inv = 1 / den;
+        o[x] = {s[x] * inv, s[w + x] * inv, s[2 * w + x] * inv};
       } else {
         o[x] = a[x];
       }
     }
+    p += w;
   }
 }
 
@@ -301,14 +343,15 @@ cv::Mat1f ExpressionTexture::weight(int photo, int level) const {
   for (size_t j = 0; j < top_.size(); ++j)
     if (top_[j] == photo) mine += smoothed_[photo];
   cv::Mat1f w(size, 0.f);
+  const int m = pixels_[level];
   size_t p = 0;
   for (const Run& r : runs_[level])
     for (int x = r.x0; x < r.x1; ++x, ++p) {
-      float den = static_cast<float>(c * u) * uniform_[level][4 * p + 3];
+      float den = static_cast<float>(c * u) * uniform_[level][3 * m + p];
       for (size_t j = 0; j < top_.size(); ++j)
-        den += static_cast<float>(c * smoothed_[top_[j]]) * bands_[top_[j]][level][4 * p + 3];
+        den += static_cast<float>(c * smoothed_[top_[j]]) * bands_[top_[j]][level].response[p];
       w(r.y, x) =
-          static_cast<float>(c * mine) * bands_[photo][level][4 * p + 3] / std::max(den, 1e-30f);
+          static_cast<float>(c * mine) * bands_[photo][level].response[p] / std::max(den, 1e-30f);
     }
   return w;
 }

@@ -7,6 +7,7 @@
 // expression term of the photos whose similarity is smallest.
 #pragma once
 
+#include <cstdint>
 #include <vector>
 
 #include <opencv2/core.hpp>
@@ -74,17 +75,24 @@ class ExpressionTexture {
   struct Run {
     int y, x0, x1;
   };
-  /// Four floats per region pixel of a level (runs in order): R x band (3 channels), then
-  /// R, where R = L^alpha x visibility. One array, so a photo's term is one stream.
-  using Packed = std::vector<float>;
+  /// A photo's level over the region's pixels (runs in order): R = L^alpha x visibility,
+  /// and the band in steps of 1/128 gray level (a 0-255 photo's bands lie within +-255),
+  /// each channel a plane, so that the sum over the photos vectorises. The blend is a convex
+  /// combination of the bands, so the steps move it by 1/256 gray level at most per level.
+  struct Band {
+    std::vector<float> response;
+    std::vector<std::int16_t> band;  // channel c of region pixel p at c x pixels + p
+  };
   void blend_level(int level, const std::vector<double>& k);
 
   const PersonaModel& model_;
   TextureParams params_;
-  std::vector<std::vector<Run>> runs_;      // [level]: the pixels the blend computes
-  std::vector<std::vector<Packed>> bands_;  // [photo][level], level 0 unused
-  std::vector<Packed> uniform_;             // [level]: the sum over the photos
-  std::vector<cv::Mat3f> average_band_;     // [level]: visibility-weighted mean band
+  std::vector<std::vector<Run>> runs_;       // [level]: the pixels the blend computes
+  std::vector<int> pixels_;                  // [level]: how many
+  std::vector<std::vector<Band>> bands_;     // [photo][level], level 0 unused
+  std::vector<std::vector<float>> uniform_;  // [level]: sum over the photos of (R band_c, R),
+                                             // planar, the bands exact
+  std::vector<cv::Mat3f> average_band_;      // [level]: visibility-weighted mean band
   std::vector<cv::Point2f> mean49_;
   std::vector<std::vector<cv::Point2f>> photo49_;  // F^i
   std::vector<double> smoothed_;
@@ -94,7 +102,7 @@ class ExpressionTexture {
   std::vector<cv::Mat3f> collapsing_;  // [level]: the collapse's partial sums (the last is
                                        // the texture)
   std::vector<cv::Mat3f> upsampled_;   // [level], scratch
-  std::vector<float> sum_;             // one run's weighted sums (Packed), scratch
+  std::vector<float> sum_;             // one run's (num_c, den), planar, scratch
   cv::Mat3f warped_;
 };
 

@@ -89,6 +89,10 @@ TEST_CASE("texture: with K = all photos the blend is exactly eq. 3", "[texture]"
   }
   const cv::Mat reference = blend_multiscale(photos, f, target, 5, TextureParams{}.weights);
   CHECK(cv::norm(ours, reference, cv::NORM_INF) < 0.05);  // float rounding, 0-255 scale
+  // The stored bands' 1/128 steps move each of the 4 band levels by 1/256 at most.
+  const double error = cv::norm(ours, reference, cv::NORM_INF);
+  INFO("largest difference from the float blend " << error << " gray levels");
+  CHECK(error < 4 / 256.0 + 1e-3);
 }
 
 TEST_CASE("texture: the photo with the target expression has the largest fine-level weight",
