@@ -155,7 +155,7 @@ cv::Rect Rasterizer::bounds_of(const cv::Vec3i& t, cv::Rect band, int margin) co
   return pixel_bounds(a.p, b.p, c.p, band, margin);
 }
 
-bool Rasterizer::setup(const cv::Vec3i& t, ScreenTriangle& tri) const {
+inline bool Rasterizer::setup(const cv::Vec3i& t, ScreenTriangle& tri) const {
   if (!tri.set(projected_[t[0]].p, projected_[t[1]].p, projected_[t[2]].p)) return false;
   // The model's counter-clockwise (seen from +z) turns negative in y-down pixels.
   return !options_.cull_back_faces || tri.signed_area() < 0;
@@ -173,16 +173,17 @@ void Rasterizer::draw(const std::vector<cv::Vec3i>& triangles, Shade&& shade) {
     const Pixels<Pixel> colour(colour_);
     for (size_t i = 0; i < triangles.size(); ++i) {
       const cv::Vec3i& t = triangles[i];
-      // Binned by its reach including sub-samples: the bands own disjoint tile rows.
+      // Binned by its reach including sub-samples (if it can cover anything): the bands own
+      // disjoint tile rows.
       const cv::Rect reach = bounds_of(t, band, ScreenTriangle::kSampleReach);
-      if (reach.empty()) continue;
+      if (reach.empty() || !setup(t, tri)) continue;
       const cv::Point t0 = (reach.tl() - bounds_.tl()) / kTile;
       const cv::Point t1 = (reach.br() - cv::Point(1, 1) - bounds_.tl()) / kTile;
       for (int ty = t0.y; ty <= t1.y; ++ty)
         for (int tx = t0.x; tx <= t1.x; ++tx)
           bins_[ty * tiles_.width + tx].push_back(static_cast<int>(i));
       const cv::Rect r = bounds_of(t, band, 0);
-      if (r.empty() || !setup(t, tri)) continue;
+      if (r.empty()) continue;
       const float z0 = projected_[t[0]].inv_z, z1 = projected_[t[1]].inv_z,
                   z2 = projected_[t[2]].inv_z;
       const auto texel = shade(t);

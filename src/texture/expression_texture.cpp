@@ -193,7 +193,6 @@ ExpressionTexture::ExpressionTexture(const PersonaModel& model, const TexturePar
   // visibility-weighted mean band (used where no photo has any weight).
   uniform_.resize(L);
   average_band_.resize(L);
-  blended_.resize(L);
   collapsing_.resize(L);
   upsampled_.resize(L);
   for (int l = 0; l < L; ++l) {
@@ -212,9 +211,7 @@ ExpressionTexture::ExpressionTexture(const PersonaModel& model, const TexturePar
       for (int x = 0; x < size.width; ++x)
         avg(y, x) = vsum(y, x) > 1e-3f ? band_sum(y, x) / vsum(y, x) : plain(y, x) / float(n);
     average_band_[l] = avg;
-    // Outside the region the blend stays the mean band; level 0 is the mean band (l^-beta
-    // is infinite there: the uniform term alone).
-    blended_[l] = avg.clone();
+    // Level 0 is the mean band (l^-beta is infinite there: the uniform term alone).
     if (l == 0) continue;
     const int m = pixels_[l];
     uniform_[l].assign(4 * m, 0.f);
@@ -232,10 +229,11 @@ ExpressionTexture::ExpressionTexture(const PersonaModel& model, const TexturePar
 }
 
 void ExpressionTexture::blend_level(int l, const std::vector<double>& k) {
-  // Per region pixel, (num, den) = u (S_w, S_R) + sum_top s_i (R_i band_i, R_i), all scaled
-  // by scale_[l] so the largest coefficient is 1 (similarities can be 1e-30: keep floats
-  // sane); the band is num / den, the mean band where no photo has any weight. One run at
-  // a time, so the sums stay in the L1 cache.
+  // Level l of the collapse: the coarser levels' sum upsampled (upsampled_[l]) plus this
+  // level's band. Per region pixel, (num, den) = u (S_w, S_R) + sum_top s_i (R_i band_i, R_i),
+  // all scaled by scale_[l] so the largest coefficient is 1 (similarities can be 1e-30:
+  // keep floats sane); the band is num / den, the mean band where no photo has any weight.
+  // One run at a time, so the sums stay in the L1 cache.
   const double u = params_.weights.tau * std::pow(double(l), -params_.weights.beta);
   const float c = static_cast<float>(scale_[l]);
   std::vector<std::pair<const Band*, float>> terms;
@@ -247,9 +245,28 @@ void ExpressionTexture::blend_level(int l, const std::vector<double>& k) {
   const float cu = static_cast<float>(c * u);
   const int m = pixels_[l];
   const float* U = uniform_[l].data();
-  cv::Mat3f& out = blended_[l];
+  const cv::Mat3f& up = upsampled_[l];
+  cv::Mat3f& out = collapsing_[l];
+  out.create(up.size());
+  // Outside the region the band is the mean band: written row-major from the last pixel
+  // written (row y0, column x0) up to row y, column x.
+  int y0 = 0, x0 = 0;
+  const auto mean_band_to = [&](int y, int x) {
+    for (; y0 <= y && y0 < up.rows; ++y0, x0 = 0) {
+      const cv::Vec3f* a = average_band_[l][y0];
+      const cv::Vec3f* u = up[y0];
+      cv::Vec3f* o = out[y0];
+      const int end = y0 == y ? x : up.cols;
+      for (int i = x0; i < end; ++i) o[i] = u[i] + a[i];
+      if (y0 == y) {
+        x0 = x;
+        return;
+      }
+    }
+  };
   int p = 0;  // region pixel index of the run's first pixel
   for (const Run& r : runs_[l]) {
+    mean_band_to(r.y, r.x0);
     const int w = r.x1 - r.x0;
     sum_.resize(4 * w);
     float* const s = sum_.data();
@@ -259,19 +276,22 @@ void ExpressionTexture::blend_level(int l, const std::vector<double>& k) {
       const std::int16_t* band = b->band.data() + p;
       add_photo(kj, b->response.data() + p, band, band + m, band + 2 * m, s, w);
     }
-    const cv::Vec3f* a = average_band_[l].ptr<cv::Vec3f>(r.y) + r.x0;
-    cv::Vec3f* o = out.ptr<cv::Vec3f>(r.y) + r.x0;
+    const cv::Vec3f* a = average_band_[l][r.y] + r.x0;
+    const cv::Vec3f* u = up[r.y] + r.x0;
+    cv::Vec3f* o = out[r.y] + r.x0;
     for (int x = 0; x < w; ++x) {
       const float den = s[3 * w + x];
       if (den > 1e-30f) {
         const float inv = 1 / den;
-        o[x] = {s[x] * inv, s[w + x] * inv, s[2 * w + x] * inv};
+        o[x] = u[x] + cv::Vec3f(s[x] * inv, s[w + x] * inv, s[2 * w + x] * inv);
       } else {
-        o[x] = a[x];
+        o[x] = u[x] + a[x];
       }
     }
     p += w;
+    x0 = r.x1;
   }
+  mean_band_to(up.rows, 0);
 }
 
 const cv::Mat3f& ExpressionTexture::synthesize(const std::vector<cv::Point2f>& target49) {
@@ -302,13 +322,13 @@ const cv::Mat3f& ExpressionTexture::synthesize(const std::vector<cv::Point2f>& t
     const double u = params_.weights.tau * std::pow(double(l), -params_.weights.beta);
     const double top = std::max(u, k.empty() ? 0.0 : k[0]);
     scale_[l] = top > 0 ? 1 / top : 1;
-    blend_level(l, k);
   }
-  // collapse_pyramid, into buffers kept across frames.
-  const cv::Mat3f* img = &blended_[0];
+  // collapse_pyramid, each level blended straight into the sum, in buffers kept across
+  // frames.
+  const cv::Mat3f* img = &average_band_[0];
   for (int l = 1; l < L; ++l) {
-    cv::pyrUp(*img, upsampled_[l], blended_[l].size());
-    cv::add(upsampled_[l], blended_[l], collapsing_[l]);
+    cv::pyrUp(*img, upsampled_[l], average_band_[l].size());
+    blend_level(l, k);
     img = &collapsing_[l];
   }
   const cv::Mat3f& collapsed = *img;

@@ -97,8 +97,7 @@ class ExpressionTexture {
   std::vector<std::vector<cv::Point2f>> photo49_;  // F^i
   std::vector<double> smoothed_;
   std::vector<int> top_;
-  std::vector<double> scale_;       // per level, the factor the last call's weights were scaled by
-  std::vector<cv::Mat3f> blended_;  // [level]; the mean band outside the region
+  std::vector<double> scale_;  // per level, the factor the last call's weights were scaled by
   std::vector<cv::Mat3f> collapsing_;  // [level]: the collapse's partial sums (the last is
                                        // the texture)
   std::vector<cv::Mat3f> upsampled_;   // [level], scratch
