@@ -3,9 +3,14 @@
 #include <algorithm>
 #include <cassert>
 #include <cmath>
+#include <cstddef>
 #include <limits>
 
 #include <opencv2/core/utility.hpp>
+
+#if defined(__x86_64__) && defined(__GNUC__)
+#include <immintrin.h>
+#endif
 
 #include "geometry/bilinear.hpp"
 #include "geometry/warp.hpp"
@@ -185,7 +190,7 @@ void DeformationTransfer::magnitudes(const cv::Mat3f& delta, int begin, int end)
     if (len < 1e-6f) {
       raw[i] = 0;
       dir_out[i] = {0, 0, 0};
-      track.tracked = false;
+      track.tracked = 0;
       continue;
     }
     const cv::Vec3f& x = driver_at_[k];
@@ -202,7 +207,7 @@ void DeformationTransfer::magnitudes(const cv::Mat3f& delta, int begin, int end)
     float offset[3];
     const AtFoot at =
         bilinear_packed(at_foot_.data(), foot_point(driver_, q, foot, offset, track.frame));
-    track.tracked = true;
+    track.tracked = 1;
     track.foot = foot;
     std::copy(q, q + 3, track.q);
     // What is left of q off the driver's surface goes along in the puppet's local frame.
@@ -219,10 +224,234 @@ void DeformationTransfer::magnitudes(const cv::Mat3f& delta, int begin, int end)
   }
 }
 
+#if defined(__x86_64__) && defined(__GNUC__)
+#define PERSONA_AVX2 __attribute__((target("avx2,fma")))
+
+bool DeformationTransfer::simd_available() {
+  __builtin_cpu_init();
+  return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+}
+
+namespace {
+
+// Eight bilinear taps at grid positions (u, v) on a grid of `size` with rows `stride`
+// elements apart, as bilinear_tap: positions clamped to the grid.
+struct Taps8 {
+  __m256i offset;
+  __m256 w00, w01, w10, w11;
+};
+
+PERSONA_AVX2 inline Taps8 taps8(cv::Size size, int stride, __m256 u, __m256 v) {
+  const __m256 x =
+      _mm256_min_ps(_mm256_max_ps(u, _mm256_setzero_ps()), _mm256_set1_ps(size.width - 1.001f));
+  const __m256 y =
+      _mm256_min_ps(_mm256_max_ps(v, _mm256_setzero_ps()), _mm256_set1_ps(size.height - 1.001f));
+  const __m256i x0 = _mm256_cvttps_epi32(x), y0 = _mm256_cvttps_epi32(y);
+  const __m256 fx = _mm256_sub_ps(x, _mm256_cvtepi32_ps(x0));
+  const __m256 fy = _mm256_sub_ps(y, _mm256_cvtepi32_ps(y0));
+  const __m256 one = _mm256_set1_ps(1.f);
+  const __m256 gx = _mm256_sub_ps(one, fx), gy = _mm256_sub_ps(one, fy);
+  return {_mm256_add_epi32(_mm256_mullo_epi32(y0, _mm256_set1_epi32(stride)), x0),
+          _mm256_mul_ps(gx, gy), _mm256_mul_ps(fx, gy), _mm256_mul_ps(gx, fy),
+          _mm256_mul_ps(fx, fy)};
+}
+
+// The bilinear lookup of the N packed floats of T at eight taps: out[c] for c < N.
+template <class T>
+PERSONA_AVX2 inline void bilinear8(const T* data, int stride, const Taps8& t, __m256* out) {
+  constexpr int N = sizeof(T) / sizeof(float);
+  const float* f = reinterpret_cast<const float*>(data);
+  const __m256i a = _mm256_mullo_epi32(t.offset, _mm256_set1_epi32(N));
+  const __m256i b = _mm256_add_epi32(a, _mm256_set1_epi32(stride * N));
+  for (int c = 0; c < N; ++c) {
+    __m256 r = _mm256_mul_ps(t.w00, _mm256_i32gather_ps(f + c, a, 4));
+    r = _mm256_fmadd_ps(t.w01, _mm256_i32gather_ps(f + N + c, a, 4), r);
+    r = _mm256_fmadd_ps(t.w10, _mm256_i32gather_ps(f + c, b, 4), r);
+    out[c] = _mm256_fmadd_ps(t.w11, _mm256_i32gather_ps(f + N + c, b, 4), r);
+  }
+}
+
+PERSONA_AVX2 inline __m256 dot8(const __m256* a, const __m256* b) {
+  return _mm256_fmadd_ps(a[0], b[0], _mm256_fmadd_ps(a[1], b[1], _mm256_mul_ps(a[2], b[2])));
+}
+
+PERSONA_AVX2 inline void cross8(const __m256* a, const __m256* b, __m256* out) {
+  out[0] = _mm256_fmsub_ps(a[1], b[2], _mm256_mul_ps(a[2], b[1]));
+  out[1] = _mm256_fmsub_ps(a[2], b[0], _mm256_mul_ps(a[0], b[2]));
+  out[2] = _mm256_fmsub_ps(a[0], b[1], _mm256_mul_ps(a[1], b[0]));
+}
+
+// A float field of a struct of the array `base` for the eight elements `index`.
+template <class T>
+PERSONA_AVX2 inline __m256 field8(const T* base, __m256i index, int float_offset) {
+  constexpr int N = sizeof(T) / sizeof(float);
+  const __m256i at = _mm256_add_epi32(_mm256_mullo_epi32(index, _mm256_set1_epi32(N)),
+                                      _mm256_set1_epi32(float_offset));
+  return _mm256_i32gather_ps(reinterpret_cast<const float*>(base), at, 4);
+}
+
+}  // namespace
+
+// The loop of magnitudes() eight pixels at a time: the same steps, its lookups as gathers.
+// Gauss-Newton runs until every lane has stopped; a lane that stopped keeps its result.
+PERSONA_AVX2 void DeformationTransfer::magnitudes_avx2(const cv::Mat3f& delta, int begin, int end) {
+  static_assert(sizeof(BilinearTap) == 4 * sizeof(float) && sizeof(FootTrack) % 4 == 0);
+  const cv::Size dsize = driver_.points.size();
+  const int W = dsize.width;
+  const Float3* D = float3s(delta);
+  const SurfaceFrame* frames = driver_.frames.data();
+  const Float3* points = float3s(driver_.points);
+  const Float3* P = float3s(puppet_.points);
+  constexpr int kTrackTracked = offsetof(FootTrack, tracked) / 4;
+  constexpr int kTrackFoot = offsetof(FootTrack, foot) / 4, kTrackQ = offsetof(FootTrack, q) / 4;
+  constexpr int kTrackFrame = offsetof(FootTrack, frame) / 4;
+  const __m256 to_px = _mm256_set1_ps(static_cast<float>(params_.px_per_cm));
+  const __m256 inv_w = _mm256_set1_ps(1.f / W), half = _mm256_set1_ps(0.5f);
+  const __m256 one = _mm256_set1_ps(1.f);
+  int k = begin;
+  for (; k + 8 <= end; k += 8) {
+    const __m256i kk =
+        _mm256_add_epi32(_mm256_set1_epi32(k), _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7));
+    // The fixed tap of B(x') and its grid position.
+    const __m256i tap4 = _mm256_slli_epi32(kk, 2);
+    const __m256i off = _mm256_i32gather_epi32(reinterpret_cast<const int*>(taps_.data()), tap4, 4);
+    const __m256 fx =
+        _mm256_i32gather_ps(reinterpret_cast<const float*>(taps_.data()) + 2, tap4, 4);
+    const __m256 fy =
+        _mm256_i32gather_ps(reinterpret_cast<const float*>(taps_.data()) + 3, tap4, 4);
+    const __m256 offf = _mm256_cvtepi32_ps(off);
+    const __m256 y0 = _mm256_floor_ps(_mm256_mul_ps(_mm256_add_ps(offf, half), inv_w));
+    const __m256 x0 = _mm256_fnmadd_ps(y0, _mm256_set1_ps(float(W)), offf);
+    const __m256 bu = _mm256_add_ps(x0, fx), bv = _mm256_add_ps(y0, fy);
+    const Taps8 tb = taps8(dsize, W, bu, bv);
+    __m256 d[3];
+    bilinear8(D, W, tb, d);
+    const __m256 len2 = dot8(d, d);
+    const __m256 valid = _mm256_cmp_ps(len2, _mm256_set1_ps(1e-12f), _CMP_GE_OQ);
+    const __m256 len = _mm256_sqrt_ps(_mm256_max_ps(len2, _mm256_set1_ps(1e-12f)));
+    __m256 q[3];
+    for (int c = 0; c < 3; ++c) q[c] = _mm256_add_ps(field8(driver_at_.data(), kk, c), d[c]);
+    // The start: the last foot moved by the last frame along q's motion, else B(x').
+    const __m256 tracked = _mm256_castsi256_ps(_mm256_cmpgt_epi32(
+        _mm256_castps_si256(field8(tracks_.data(), kk, kTrackTracked)), _mm256_setzero_si256()));
+    __m256 dq[3], su_last[3], sv_last[3];
+    for (int c = 0; c < 3; ++c) {
+      dq[c] = _mm256_sub_ps(q[c], field8(tracks_.data(), kk, kTrackQ + c));
+      su_last[c] = field8(tracks_.data(), kk, kTrackFrame + 3 + c);
+      sv_last[c] = field8(tracks_.data(), kk, kTrackFrame + 6 + c);
+    }
+    __m256 pu = _mm256_blendv_ps(
+        bu, _mm256_add_ps(field8(tracks_.data(), kk, kTrackFoot), dot8(su_last, dq)), tracked);
+    __m256 pv = _mm256_blendv_ps(
+        bv, _mm256_add_ps(field8(tracks_.data(), kk, kTrackFoot + 1), dot8(sv_last, dq)), tracked);
+    // Gauss-Newton, as foot_point().
+    __m256 frame[9];
+    for (__m256& c : frame) c = _mm256_setzero_ps();
+    __m256 active = valid;
+    for (int it = 0; it < 8 && _mm256_movemask_ps(active); ++it) {
+      __m256 m[9];
+      bilinear8(frames, W, taps8(dsize, W, pu, pv), m);
+      __m256 r[3];
+      for (int c = 0; c < 3; ++c) r[c] = _mm256_sub_ps(q[c], m[c]);
+      __m256 su = dot8(m + 3, r), sv = dot8(m + 6, r);
+      const __m256 n2 = _mm256_fmadd_ps(su, su, _mm256_mul_ps(sv, sv));
+      const __m256 stop =
+          it == 7 ? active
+                  : _mm256_and_ps(active,
+                                  _mm256_cmp_ps(n2, _mm256_set1_ps(kLinearStepPx * kLinearStepPx),
+                                                _CMP_LT_OQ));
+      for (int c = 0; c < 9; ++c) frame[c] = _mm256_blendv_ps(frame[c], m[c], active);
+      // A moving lane's step is at most 3 px; a stopping lane takes its step as it is.
+      const __m256 scale = _mm256_blendv_ps(
+          _mm256_min_ps(one, _mm256_div_ps(_mm256_set1_ps(3.f), _mm256_sqrt_ps(_mm256_max_ps(
+                                                                    n2, _mm256_set1_ps(1e-30f))))),
+          one, stop);
+      su = _mm256_and_ps(active, _mm256_mul_ps(su, scale));
+      sv = _mm256_and_ps(active, _mm256_mul_ps(sv, scale));
+      pu = _mm256_add_ps(pu, su);
+      pv = _mm256_add_ps(pv, sv);
+      active = _mm256_andnot_ps(stop, active);
+    }
+    // At the foot: the offset, the puppet's point and normal at F, the driver's normal.
+    const Taps8 tf = taps8(dsize, W, pu, pv);
+    __m256 at[3], foot[9];
+    bilinear8(points, W, tf, at);
+    bilinear8(at_foot_.data(), W, tf, foot);
+    __m256 off3[3];
+    for (int c = 0; c < 3; ++c) off3[c] = _mm256_sub_ps(q[c], at[c]);
+    // rotate_between(driver normal, puppet normal, offset).
+    const __m256 na = _mm256_div_ps(one, _mm256_sqrt_ps(dot8(foot + 6, foot + 6)));
+    const __m256 nb = _mm256_div_ps(one, _mm256_sqrt_ps(dot8(foot + 3, foot + 3)));
+    __m256 ua[3], ub[3], kx[3], kv[3], kkv[3];
+    for (int c = 0; c < 3; ++c)
+      ua[c] = _mm256_mul_ps(foot[6 + c], na), ub[c] = _mm256_mul_ps(foot[3 + c], nb);
+    const __m256 cosang = dot8(ua, ub);
+    const __m256 turn = _mm256_cmp_ps(cosang, _mm256_set1_ps(-0.999f), _CMP_GE_OQ);
+    cross8(ua, ub, kx);
+    cross8(kx, off3, kv);
+    cross8(kx, kv, kkv);
+    const __m256 s = _mm256_div_ps(one, _mm256_add_ps(one, cosang));
+    for (int c = 0; c < 3; ++c)
+      off3[c] = _mm256_blendv_ps(off3[c], _mm256_add_ps(off3[c], _mm256_fmadd_ps(kkv[c], s, kv[c])),
+                                 turn);
+    // f = D^ . (target - P(x')), in grid pixels.
+    const __m256i pix = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(pixels_.data() + k));
+    const __m256 inv_len = _mm256_div_ps(one, len);
+    __m256 dir[3], rel[3];
+    for (int c = 0; c < 3; ++c) {
+      dir[c] = _mm256_mul_ps(d[c], inv_len);
+      rel[c] = _mm256_sub_ps(_mm256_add_ps(foot[c], off3[c]), field8(P, pix, c));
+    }
+    const __m256 f = _mm256_mul_ps(dot8(dir, rel), to_px);
+    // Out, a lane at a time (AVX2 has no scatter).
+    alignas(32) float fs[8], ds[3][8], pus[8], pvs[8], qs[3][8], frs[9][8], ok[8];
+    alignas(32) int ix[8];
+    _mm256_store_ps(fs, f);
+    _mm256_store_ps(pus, pu);
+    _mm256_store_ps(pvs, pv);
+    _mm256_store_ps(ok, valid);
+    _mm256_store_si256(reinterpret_cast<__m256i*>(ix), pix);
+    for (int c = 0; c < 3; ++c) _mm256_store_ps(ds[c], dir[c]), _mm256_store_ps(qs[c], q[c]);
+    for (int c = 0; c < 9; ++c) _mm256_store_ps(frs[c], frame[c]);
+    float* raw = raw_[0];
+    cv::Vec3f* dir_out = direction_[0];
+    for (int j = 0; j < 8; ++j) {
+      FootTrack& track = tracks_[k + j];
+      const int i = ix[j];
+      if (ok[j] == 0) {
+        raw[i] = 0;
+        dir_out[i] = {0, 0, 0};
+        track.tracked = 0;
+        continue;
+      }
+      raw[i] = fs[j];
+      dir_out[i] = {ds[0][j], ds[1][j], ds[2][j]};
+      track.tracked = 1;
+      track.foot = {pus[j], pvs[j]};
+      for (int c = 0; c < 3; ++c) track.q[c] = qs[c][j];
+      float* fr = reinterpret_cast<float*>(&track.frame);
+      for (int c = 0; c < 9; ++c) fr[c] = frs[c][j];
+    }
+  }
+  magnitudes(delta, k, end);
+}
+#else
+bool DeformationTransfer::simd_available() {
+  return false;
+}
+void DeformationTransfer::magnitudes_avx2(const cv::Mat3f& delta, int begin, int end) {
+  magnitudes(delta, begin, end);
+}
+#endif
+
 const cv::Mat3f& DeformationTransfer::process(const cv::Mat3f& delta) {
   assert(delta.size() == driver_.points.size() && delta.isContinuous());
-  cv::parallel_for_(cv::Range(0, static_cast<int>(pixels_.size())),
-                    [&](const cv::Range& r) { magnitudes(delta, r.start, r.end); });
+  cv::parallel_for_(cv::Range(0, static_cast<int>(pixels_.size())), [&](const cv::Range& r) {
+    if (simd_)
+      magnitudes_avx2(delta, r.start, r.end);
+    else
+      magnitudes(delta, r.start, r.end);
+  });
   const float to_px = static_cast<float>(params_.px_per_cm);
   const cv::Mat1f& f = rof_huber(raw_, puppet_.mask, params_.rof, rof_);
   const float* fs = f[0];

@@ -76,8 +76,13 @@ class DeformationTransfer {
   const RofState& rof() const { return rof_; }
   const TransferParams& params() const { return params_; }
 
+  /// For tests: run the per-pixel loop without the AVX2 path even where the CPU has it.
+  void use_simd(bool on) { simd_ = on && simd_available(); }
+  static bool simd_available();
+
  private:
   void magnitudes(const cv::Mat3f& delta, int begin, int end);
+  void magnitudes_avx2(const cv::Mat3f& delta, int begin, int end);
 
   GridSurface driver_, puppet_;
   GridCorrespondence corr_;
@@ -96,12 +101,13 @@ class DeformationTransfer {
   // Per mask pixel, the last frame's foot point (driver grid), q and the surface frame GN
   // ended with: where this frame's search starts.
   struct FootTrack {
-    bool tracked = false;
+    int tracked = 0;  // an int: the vector path gathers it
     cv::Point2f foot;
     float q[3];
     SurfaceFrame frame;
   };
   std::vector<FootTrack> tracks_;
+  bool simd_ = simd_available();
   RofState rof_;
   cv::Mat1f raw_;
   cv::Mat3f direction_, displacement_;

@@ -129,3 +129,44 @@ TEST_CASE("transfer: a point off a smooth surface is located at its foot point",
     CHECK(foot.offset.dot(n) == Approx(0.3).margin(2e-3));
   }
 }
+
+TEST_CASE("transfer: the AVX2 loop gives the generic loop's magnitudes", "[transfer]") {
+  if (!DeformationTransfer::simd_available()) {
+    WARN("no AVX2 + FMA here: only the generic loop runs, nothing to compare");
+    return;
+  }
+  // Driver: the template; puppet: the template 1.3x deeper (its normals differ, so the
+  // offsets turn). The mouth region moves by up to 1 cm (12 grid px) between frames, so
+  // Gauss-Newton takes several steps, some at the 3 px limit; beyond 40 px nothing moves.
+  test::TemplateFixture T;
+  const GridSurface driver = grid_surface(T.shape.depth, T.shape.mask, T.grid);
+  const GridSurface puppet = grid_surface(T.shape.depth * 1.3f, T.shape.mask, T.grid);
+  const cv::Size size = T.grid.size();
+  const TransferParams params = TransferParams::from_config(T.config, T.grid);
+  DeformationTransfer vector(driver, puppet, GridCorrespondence::identity(size), params);
+  DeformationTransfer generic(driver, puppet, GridCorrespondence::identity(size), params);
+  generic.use_simd(false);
+  const cv::Point2f mouth = T.frontal.landmarks[62];
+  for (const float amplitude : {0.05f, 1.0f, 0.3f, 0.0f, 0.8f}) {
+    cv::Mat3f delta(size, cv::Vec3f(0, 0, 0));
+    for (int v = 0; v < size.height; ++v)
+      for (int u = 0; u < size.width; ++u) {
+        const float r2 = (u - mouth.x) * (u - mouth.x) + (v - mouth.y) * (v - mouth.y);
+        if (r2 < 40 * 40)
+          delta(v, u) = amplitude * std::exp(-r2 / (2 * 15.f * 15.f)) *
+                        (cv::Vec3f(0.3f, -1.f, 0) + 0.2f * driver.normals(v, u));
+      }
+    vector.process(delta);
+    generic.process(delta);
+    cv::Mat1f diff;
+    cv::absdiff(vector.raw_magnitude(), generic.raw_magnitude(), diff);
+    double worst, largest;
+    cv::minMaxLoc(diff, nullptr, &worst, nullptr, nullptr, T.shape.mask);
+    cv::minMaxLoc(cv::abs(generic.raw_magnitude()), nullptr, &largest, nullptr, nullptr,
+                  T.shape.mask);
+    INFO("amplitude " << amplitude << " cm: largest |f| " << largest << " cm, worst difference "
+                      << worst << " cm");
+    CHECK(largest >= 0.5 * amplitude);
+    CHECK(worst < 1e-4);
+  }
+}
