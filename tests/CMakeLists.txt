@@ -66,7 +66,8 @@ add_test(NAME v4l2_guest
 set_tests_properties(v4l2_guest PROPERTIES LABELS v4l2 SKIP_RETURN_CODE 77 TIMEOUT 900)
 
 # Fuzz targets and their corpus replay, the soak run of the live puppet graph, the small
-# ThreadSanitizer build (issue 7).
+# ThreadSanitizer build (issue 7); the kernels' benchmarks.
 add_subdirectory(fuzz)
 add_subdirectory(soak)
 add_subdirectory(sanitizers)
+add_subdirectory(perf)

@@ -1,0 +1,134 @@
+// Google Benchmark of the hand-written per-frame kernels at the paper's grid (194 x 244) on
+// synthetic faces: `build/tests/perf/perf_kernels` (one thread; --benchmark_filter=...).
+// `persona bench stages` times the stages on real footage; these isolate the kernels.
+#include <random>
+
+#include <benchmark/benchmark.h>
+#include <opencv2/core/utility.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "../core/synthetic_face.hpp"
+#include "face/landmarks.hpp"
+#include "flow/driver_flow.hpp"
+#include "math/rof.hpp"
+#include "math/tps.hpp"
+#include "transfer/deformation_transfer.hpp"
+
+using namespace persona;
+
+namespace {
+
+const test::TemplateFixture& fixture() {
+  static const test::TemplateFixture T;
+  return T;
+}
+
+// A driver's translation field: the mouth region moving by `amplitude` cm.
+cv::Mat3f mouth_motion(const test::TemplateFixture& T, const cv::Mat3f& normals, float amplitude) {
+  const cv::Point2f mouth = T.frontal.landmarks[62];
+  cv::Mat3f delta(T.grid.size(), cv::Vec3f(0, 0, 0));
+  for (int v = 0; v < delta.rows; ++v)
+    for (int u = 0; u < delta.cols; ++u) {
+      const float r2 = (u - mouth.x) * (u - mouth.x) + (v - mouth.y) * (v - mouth.y);
+      delta(v, u) = amplitude * std::exp(-r2 / (2 * 25.f * 25.f)) *
+                    (cv::Vec3f(0.1f, -1.f, 0) + 0.2f * normals(v, u));
+    }
+  return delta;
+}
+
+// ROF-Huber-TV (paper section 4) warm-started frame after frame, as the transfer runs it:
+// a noisy piecewise-constant magnitude field whose step moves by a pixel a frame.
+void BM_RofHuber(benchmark::State& state) {
+  const test::TemplateFixture& T = fixture();
+  const RofParams params = TransferParams::from_config(T.config, T.grid).rof;
+  std::mt19937 rng(1);
+  std::normal_distribution<float> noise(0.f, 0.3f);
+  std::vector<cv::Mat1f> frames;
+  for (int f = 0; f < 8; ++f) {
+    cv::Mat1f g(T.grid.size());
+    for (int v = 0; v < g.rows; ++v)
+      for (int u = 0; u < g.cols; ++u) g(v, u) = (v > 120 + f ? 3.f : 1.f) + noise(rng);
+    frames.push_back(g);
+  }
+  RofState s;
+  int iterations = 0, solves = 0;
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(rof_huber(frames[solves % frames.size()], T.shape.mask, params, s));
+    iterations += s.iterations, ++solves;
+  }
+  state.counters["iterations"] = double(iterations) / solves;
+}
+BENCHMARK(BM_RofHuber)->Unit(benchmark::kMillisecond);
+
+// The transfer's per-pixel magnitudes and its ROF (a puppet 1.3x deeper than the driver),
+// the mouth opening and closing: arg 1 with the AVX2 loop where the CPU has it, 0 without.
+void BM_DeformationTransfer(benchmark::State& state) {
+  const test::TemplateFixture& T = fixture();
+  const GridSurface driver = grid_surface(T.shape.depth, T.shape.mask, T.grid);
+  const GridSurface puppet = grid_surface(T.shape.depth * 1.3f, T.shape.mask, T.grid);
+  DeformationTransfer transfer(driver, puppet, GridCorrespondence::identity(T.grid.size()),
+                               TransferParams::from_config(T.config, T.grid));
+  transfer.use_simd(state.range(0) != 0);
+  std::vector<cv::Mat3f> frames;
+  for (int f = 0; f < 10; ++f) frames.push_back(mouth_motion(T, driver.normals, 0.1f * f));
+  int n = 0;
+  for (auto _ : state) benchmark::DoNotOptimize(transfer.process(frames[n++ % frames.size()]));
+}
+BENCHMARK(BM_DeformationTransfer)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
+
+// The frontal warp of a head turned 20 degrees in a 640 x 480 frame.
+void BM_FrontalMap(benchmark::State& state) {
+  const test::TemplateFixture& T = fixture();
+  const Camera cam = Camera::for_image({640, 480}, 1.0);
+  const Pose pose = pose_from_angles({20, 5, 3}, {0, 0, 60});
+  const FrontalizeParams params = FrontalizeParams::from_config(T.config);
+  cv::Mat2f map;
+  cv::Mat1b visible;
+  for (auto _ : state) {
+    frontal_map(pose, cam, {640, 480}, T.frontal, T.grid, params, map, visible);
+    benchmark::DoNotOptimize(visible.data);
+  }
+}
+BENCHMARK(BM_FrontalMap)->Unit(benchmark::kMillisecond);
+
+// The TPS of the 49 fiducials over the grid (eq. 1), exact every `step` px.
+void BM_TpsMap(benchmark::State& state) {
+  const test::TemplateFixture& T = fixture();
+  std::vector<cv::Point2f> from, to;
+  std::mt19937 rng(2);
+  std::uniform_real_distribution<float> jitter(-3.f, 3.f);
+  for (int i : kFiducialIndices) {
+    from.push_back(T.frontal.landmarks[i]);
+    to.push_back(T.frontal.landmarks[i] + cv::Point2f(jitter(rng), jitter(rng)));
+  }
+  const ThinPlateSpline tps(from, to, T.config.real("tps.lambda", 0, 1e9));
+  for (auto _ : state)
+    benchmark::DoNotOptimize(tps.map(T.grid.size(), static_cast<int>(state.range(0))));
+}
+BENCHMARK(BM_TpsMap)->Arg(1)->Arg(4)->Unit(benchmark::kMillisecond);
+
+// Relighting onto a rank-4 appearance subspace (paper section 4) over the grid.
+void BM_Relight(benchmark::State& state) {
+  const test::TemplateFixture& T = fixture();
+  PersonaModel m;
+  m.grid = T.grid;
+  m.mask = T.shape.mask;
+  m.appearance_basis.create(4, T.grid.width * T.grid.height);
+  cv::randu(m.appearance_basis, -1, 1);
+  cv::Mat1f frontal(T.grid.size());
+  cv::randu(frontal, 0, 255);
+  const cv::Mat1b visible(T.grid.size(), 255);
+  for (auto _ : state) benchmark::DoNotOptimize(relight(frontal, visible, m));
+}
+BENCHMARK(BM_Relight)->Unit(benchmark::kMillisecond);
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  cv::setNumThreads(1);  // one core, as the targets
+  benchmark::Initialize(&argc, argv);
+  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}
