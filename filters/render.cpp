@@ -72,6 +72,8 @@ FrameFormat RenderStage::configure(const FrameFormat& input) {
   const int x0 = cvCeil(left + 0.1f * (right - left)), x1 = cvFloor(right - 0.1f * (right - left));
   mouth.colRange(0, std::clamp(x0, 0, mouth.cols)).setTo(0);
   mouth.colRange(std::clamp(x1 + 1, 0, mouth.cols), mouth.cols).setTo(0);
+  uv_ = mesh_.grid_uv;
+  triangles_ = mesh_.triangles;
   mouth_triangles_.clear();
   mouth_quads_.clear();
   mouth_area_.clear();
@@ -106,16 +108,15 @@ FrameFormat RenderStage::configure(const FrameFormat& input) {
   return out;
 }
 
-void RenderStage::mark_mouth_interior(const cv::Mat3f& deformed) {
+void RenderStage::mark_mouth_interior() {
   // Stretch of each mouth triangle, gathered per grid quad and median-filtered along the
   // rows: parting lips stretch a horizontal band of quads (maybe one quad tall), while a
   // lone stretched quad is noise in the deformation.
   stretch_.setTo(0);
   for (size_t j = 0; j < mouth_triangles_.size(); ++j) {
     const cv::Vec3i& tri = triangles_[mouth_triangles_[j]];
-    const float area =
-        triangle_area(at(deformed, mesh_.grid_uv[tri[0]]), at(deformed, mesh_.grid_uv[tri[1]]),
-                      at(deformed, mesh_.grid_uv[tri[2]]));
+    const float area = triangle_area(cv::Vec3f(vertices_[tri[0]]), cv::Vec3f(vertices_[tri[1]]),
+                                     cv::Vec3f(vertices_[tri[2]]));
     float& q = stretch_(mouth_quads_[j]);
     q = std::max(q, area / mouth_area_[j]);
   }
@@ -140,16 +141,17 @@ void RenderStage::mark_mouth_interior(const cv::Mat3f& deformed) {
 
 void RenderStage::draw(const FrameRecord& frame, cv::Mat3b& out) {
   const bool deform = params_.texture == TextureMode::neutral && !frame.puppet_displacement.empty();
-  if (deform) cv::add(base_, frame.puppet_displacement, deformed_);
-  const cv::Mat3f& deformed = deform ? deformed_ : base_;
-  vertices_.resize(mesh_.vertices.size());
-  uv_ = mesh_.grid_uv;
-  for (size_t i = 0; i < mesh_.vertices.size(); ++i) {
-    const cv::Vec3f& v = at(deformed, mesh_.grid_uv[i]);
+  // The mesh's vertices, moved; the last frame's interior copies and triangles undone.
+  const size_t n = mesh_.vertices.size();
+  vertices_.resize(n);
+  uv_.resize(n);
+  for (const int t : mouth_triangles_) triangles_[t] = mesh_.triangles[t];
+  for (size_t i = 0; i < n; ++i) {
+    cv::Vec3f v = at(base_, mesh_.grid_uv[i]);
+    if (deform) v += at(frame.puppet_displacement, mesh_.grid_uv[i]);
     vertices_[i] = {v[0], v[1], v[2]};
   }
-  triangles_ = mesh_.triangles;
-  if (deform) mark_mouth_interior(deformed);
+  if (deform) mark_mouth_interior();
   cv::Mat4f grid = texture_.rowRange(0, base_.rows);
   cv::cvtColor(frame.texture, grid, cv::COLOR_BGR2BGRA);
   raster_.render(vertices_, triangles_, uv_, texture_, compose(to_driver_, *frame.pose),

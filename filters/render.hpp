@@ -45,13 +45,14 @@ class RenderStage : public Stage {
  private:
   /// The puppet drawn into `out` (a copy of the driver frame, or the background).
   void draw(const FrameRecord& frame, cv::Mat3b& out);
-  void mark_mouth_interior(const cv::Mat3f& deformed);
+  /// Mouth triangles stretched open get interior-coloured copies (vertices_ is this frame's
+  /// mesh).
+  void mark_mouth_interior();
 
   const PersonaModel& puppet_;
   RenderParams params_;
   GridMesh mesh_;
-  cv::Mat3f base_;      // the puppet's mean mesh as grid points (cm)
-  cv::Mat3f deformed_;  // this frame's mesh as grid points (reused)
+  cv::Mat3f base_;  // the puppet's mean mesh as grid points (cm)
   Pose to_driver_;
   std::vector<int> mouth_triangles_;    // triangles of the mouth region
   std::vector<cv::Point> mouth_quads_;  // the grid quad of each (column, row in quads)
@@ -60,7 +61,8 @@ class RenderStage : public Stage {
   std::vector<cv::Point3f> vertices_;
   std::vector<cv::Point2f> uv_;
   std::vector<cv::Vec3i> triangles_;
-  cv::Mat4f texture_;  // the frame's texture over the grid (padded BGR), two rows of interior colour
+  cv::Mat4f
+      texture_;  // the frame's texture over the grid (padded BGR), two rows of interior colour
   cv::Vec3f gain_{0, 0, 0};  // colour match, per channel (0: not yet measured)
   cv::Mat1b coverage16_;     // the feather's scratch: coverage in 16ths, eroded
   cv::Mat1f soft_;           // the feathered alpha before its clamp to the coverage
