@@ -1,6 +1,7 @@
 #include "filters/render.hpp"
 
 #include <algorithm>
+#include <cstdint>
 
 #include <opencv2/imgproc.hpp>
 
@@ -175,7 +176,8 @@ void RenderStage::draw(const FrameRecord& frame, cv::Mat3b& out) {
   }
   // Colour match: per-channel gain taking the puppet's mean colour over the fully covered
   // pixels to the driver's there (its skin under the same light), smoothed over time.
-  cv::Vec3d sum_puppet(0, 0, 0), sum_driver(0, 0, 0);
+  cv::Vec3d sum_puppet(0, 0, 0);
+  std::int64_t sum_driver[3] = {0, 0, 0};  // exact, as the double sum of integers was
   for (int y = 0; y < r.height; ++y) {
     const float* a = cov[y];
     const cv::Vec3f* c = colour[y];
@@ -183,12 +185,12 @@ void RenderStage::draw(const FrameRecord& frame, cv::Mat3b& out) {
     for (int x = 0; x < r.width; ++x)
       if (a[x] >= 1) {
         sum_puppet += cv::Vec3d(c[x]);
-        sum_driver += cv::Vec3d(d[x]);
+        for (int k = 0; k < 3; ++k) sum_driver[k] += d[x][k];
       }
   }
   for (int k = 0; k < 3; ++k) {
     if (sum_puppet[k] <= 0) continue;
-    const float g = static_cast<float>(std::clamp(sum_driver[k] / sum_puppet[k], 0.5, 2.0));
+    const float g = static_cast<float>(std::clamp(double(sum_driver[k]) / sum_puppet[k], 0.5, 2.0));
     gain_[k] = gain_[k] == 0 ? g
                              : static_cast<float>(params_.colour_smoothing * gain_[k] +
                                                   (1 - params_.colour_smoothing) * g);
