@@ -174,8 +174,9 @@ DeformationTransfer::DeformationTransfer(GridSurface driver, GridSurface puppet,
   tracks_.assign(pixels_.size(), FootTrack{});
 }
 
-// The raw magnitudes f of puppet mask pixels [begin, end), the loop of a frame. (Dispatched
-// to AVX2 it runs no faster: its lookups are gathers of a few floats each.)
+// The raw magnitudes f of puppet mask pixels [begin, end), the loop of a frame: everywhere
+// without AVX2, and for the tail of the AVX2 loop (compiled for AVX2 as it stands this loop
+// runs no faster: the compiler vectorises within a pixel, not across pixels).
 void DeformationTransfer::magnitudes(const cv::Mat3f& delta, int begin, int end) {
   const float to_px = static_cast<float>(params_.px_per_cm);
   const Float3* D = float3s(delta);

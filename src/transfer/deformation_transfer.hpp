@@ -76,7 +76,8 @@ class DeformationTransfer {
   const RofState& rof() const { return rof_; }
   const TransferParams& params() const { return params_; }
 
-  /// For tests: run the per-pixel loop without the AVX2 path even where the CPU has it.
+  /// The per-pixel loop runs eight pixels at a time where the CPU has AVX2 and FMA; off, the
+  /// generic loop runs (for tests and benchmarks: both give the same magnitudes).
   void use_simd(bool on) { simd_ = on && simd_available(); }
   static bool simd_available();
 
