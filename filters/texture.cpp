@@ -22,7 +22,7 @@ void TextureStage::process(FrameRecord& frame) {
     return;
   }
   const auto target = target_fiducials(puppet_mean_, frame.driver_fiducials, driver_mean_);
-  frame.texture = texture_.synthesize(target).clone();  // the stage's buffer is reused
+  frame.texture = texture_.synthesize(target);  // kept while the frame holds it
 }
 
 }  // namespace persona

@@ -89,6 +89,13 @@ PERSONA_SIMD_DISPATCH void add_photo(float k, const float* __restrict response,
   }
 }
 
+// Makes `m` a buffer of `size` for this call's result: a new one while a caller still holds
+// the last result, so that it stays valid without a copy.
+void renew(cv::Mat3f& m, cv::Size size) {
+  if (m.u && m.u->refcount > 1) m.release();
+  m.create(size);
+}
+
 // The pixels of each level the blend must compute for the finest level to be exact on
 // `needed`: pyrUp reads coarse pixels within 1 of half a fine pixel's position (reflected
 // at the borders, which stays within that reach).
@@ -247,7 +254,7 @@ void ExpressionTexture::blend_level(int l, const std::vector<double>& k) {
   const float* U = uniform_[l].data();
   const cv::Mat3f& up = upsampled_[l];
   cv::Mat3f& out = collapsing_[l];
-  out.create(up.size());
+  renew(out, up.size());
   // Outside the region the band is the mean band: written row-major from the last pixel
   // written (row y0, column x0) up to row y, column x.
   int y0 = 0, x0 = 0;
@@ -337,6 +344,7 @@ const cv::Mat3f& ExpressionTexture::synthesize(const std::vector<cv::Point2f>& t
   // to the mean ones: the blend, which lives on the mean shape, moved to the target.
   const cv::Mat2f map =
       ThinPlateSpline(target49, mean49_, params_.tps_lambda).map(collapsed.size());
+  renew(warped_, collapsed.size());
   cv::remap(collapsed, warped_, map, cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
   return warped_;
 }

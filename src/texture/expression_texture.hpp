@@ -54,7 +54,8 @@ class ExpressionTexture {
 
   /// The texture for a target expression given as the 49 fiducials (kFiducialIndices order)
   /// on the grid: BGR, 0-255, the grid's size. Similarities are smoothed over the calls
-  /// since the last reset(); the result is valid until the next call.
+  /// since the last reset(). The result is kept across calls while
+  /// referenced: a copy of the Mat header stays valid (later calls write new buffers).
   const cv::Mat3f& synthesize(const std::vector<cv::Point2f>& target49);
 
   /// Forget the temporal state (the next frame is not smoothed towards the last one).

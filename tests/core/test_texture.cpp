@@ -205,6 +205,20 @@ TEST_CASE("texture: smoothing the weights damps a flickering target", "[texture]
   CHECK(cv::norm(tex.synthesize(b), fresh.synthesize(b), cv::NORM_INF) < 1e-3);
 }
 
+TEST_CASE("texture: a kept result is not overwritten by the next frame's", "[texture]") {
+  const PersonaModel m = collection(10);
+  for (const TextureMode mode : {TextureMode::neutral, TextureMode::expression}) {
+    TextureParams p = exact_params(10);
+    p.mode = mode;
+    ExpressionTexture tex(m, p);
+    const cv::Mat3f first = tex.synthesize(fiducials49(m.photos[2].fiducials));
+    const cv::Mat3f copy = first.clone();
+    const cv::Mat3f second = tex.synthesize(fiducials49(m.photos[7].fiducials));
+    CHECK(cv::norm(first, copy, cv::NORM_INF) == 0);
+    CHECK(cv::norm(first, second, cv::NORM_INF) > 1);
+  }
+}
+
 TEST_CASE("texture: bad input is refused", "[texture]") {
   PersonaModel empty;
   empty.mean_fiducials = landmarks(0, 7);
