@@ -223,9 +223,11 @@ std::string Config::choice(std::string_view key,
   fail(key, "= \"" + v + "\" is not one of: " + list);
 }
 
-std::string Config::to_toml() const {
+std::string Config::to_toml(std::initializer_list<std::string_view> without) const {
+  toml::table kept = table_;
+  for (std::string_view t : without) kept.erase(t);
   std::ostringstream os;
-  os << table_;
+  os << kept;
   return os.str();
 }
 

@@ -39,8 +39,9 @@ class Config {
   /// A colour written "#rrggbb": its red, green and blue, 0-255.
   std::array<int, 3> rgb(std::string_view key) const;
 
-  /// The effective configuration as TOML (stored in models and stats).
-  std::string to_toml() const;
+  /// The effective configuration as TOML (stored in models and stats), without the tables
+  /// named in `without`.
+  std::string to_toml(std::initializer_list<std::string_view> without = {}) const;
 
  private:
   const toml::node& node(std::string_view key) const;
