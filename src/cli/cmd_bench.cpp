@@ -375,8 +375,9 @@ void write_json(const AllOptions& o, const json& j) {
   if (!f) throw std::runtime_error(o.json_path.string() + ": cannot write the benchmark");
 }
 
-/// persona bench stages: the puppet stages on one thread only.
-void bench_stages_only(const AllOptions& o) {
+/// persona bench [all], or with `stages_only` persona bench stages (the puppet stages on one
+/// thread, nothing end to end).
+void bench_puppet(const AllOptions& o, bool stages_only) {
   const Config cfg = o.config.load();
   const int quick_frames = static_cast<int>(cfg.integer("bench.quick_frames", 2, 100000));
   const TempDir dir("bench");
@@ -384,38 +385,28 @@ void bench_stages_only(const AllOptions& o) {
   json j = bench_start(o, cfg, dir, puppet, driver_model);
   const std::string sd_clip = (samples_dir() / "aoc/aoc.mp4").string();
   const std::string sd = o.quick ? cut(sd_clip, quick_frames, dir / "sd.mp4") : sd_clip;
+  std::fprintf(stderr, "persona bench: the puppet stages on one thread\n");
   j["stages"] = bench_stages(puppet, driver_model, sd, sd_clip, cfg);
-  j["load_average"]["end"] = load_average();
-  std::printf("persona bench stages (load average %.2f at start, %.2f at end)\n",
-              j["load_average"]["start"].get<double>(), j["load_average"]["end"].get<double>());
-  print_stages(j);
-  write_json(o, j);
-}
-
-void bench_all(const AllOptions& o) {
-  const Config cfg = o.config.load();
-  const int quick_frames = static_cast<int>(cfg.integer("bench.quick_frames", 2, 100000));
-  const TempDir dir("bench");
-  fs::path puppet, driver_model;
-  json j = bench_start(o, cfg, dir, puppet, driver_model);
-
-  const std::string sd_clip = (samples_dir() / "aoc/aoc.mp4").string();
+  if (stages_only) {
+    j["load_average"]["end"] = load_average();
+    std::printf("persona bench stages (load average %.2f at start, %.2f at end)\n",
+                j["load_average"]["start"].get<double>(), j["load_average"]["end"].get<double>());
+    print_stages(j);
+    write_json(o, j);
+    return;
+  }
   const std::string hd_clip = (samples_dir() / "obama/clip01.mp4").string();
-  const std::string sd = o.quick ? cut(sd_clip, quick_frames, dir / "sd.mp4") : sd_clip;
   const std::string hd = o.quick ? cut(hd_clip, quick_frames, dir / "hd.mp4") : hd_clip;
   // Issue 5's 640x480 target: the AOC clip widened to 640x640 and cut to 4:3 (her face stays
   // whole and undistorted).
   const std::string vga =
       cut(sd_clip, o.quick ? quick_frames : 0, dir / "vga.mp4", "scale=640:640,crop=640:480:0:60");
-  std::fprintf(stderr, "persona bench: the puppet stages on one thread\n");
-  j["stages"] = bench_stages(puppet, driver_model, sd, sd_clip, cfg);
   std::fprintf(stderr, "persona bench: persona run --mode composite against ffmpeg\n");
   j["end_to_end"]["sd"] = bench_run(o, cfg, sd, sd_clip, puppet, driver_model, dir);
   j["end_to_end"]["vga"] =
       bench_run(o, cfg, vga, sd_clip + " at 640x480", puppet, driver_model, dir);
   j["end_to_end"]["hd"] = bench_run(o, cfg, hd, hd_clip, driver_model, puppet, dir);
   j["load_average"]["end"] = load_average();
-
   print_table(j);
   write_json(o, j);
 }
@@ -443,12 +434,12 @@ void add_bench_command(CLI::App& app) {
   add_all_options(*bench, *a);
   CLI::App* all = bench->add_subcommand("all", "Build times, stages on one core, mesh runs");
   add_all_options(*all, *a);
-  all->callback([a] { bench_all(*a); });
+  all->callback([a] { bench_puppet(*a, false); });
   CLI::App* stages = bench->add_subcommand("stages", "Only the puppet stages on one core");
   add_all_options(*stages, *a);
-  stages->callback([a] { bench_stages_only(*a); });
+  stages->callback([a] { bench_puppet(*a, true); });
   bench->callback([a, bench] {
-    if (bench->get_subcommands().empty()) bench_all(*a);
+    if (bench->get_subcommands().empty()) bench_puppet(*a, false);
   });
 
   auto o = std::make_shared<IoOptions>();
