@@ -85,7 +85,7 @@ PersonaModel build_driver_model(const std::vector<CollectionPhoto>& photos, cons
 }
 
 PersonaModel driver_model_from_video(const std::filesystem::path& video, const Config& cfg,
-                                     const StatusFn& status) {
+                                     const StatusFn& status, const std::atomic<bool>* cancel) {
   const auto path = driver_cache_path(video.string(), cfg);
   if (auto cached = read_cached_model(path, status)) return std::move(*cached);
   if (status)
@@ -93,8 +93,11 @@ PersonaModel driver_model_from_video(const std::filesystem::path& video, const C
            ")");
   PhotoCollection collection({video}, CollectionParams::from_config(cfg));
   std::vector<CollectionPhoto> photos;
-  while (auto p = collection.next()) photos.push_back(std::move(*p));
-  PersonaModel m = build_driver_model(photos, cfg, video.string());
+  while (auto p = collection.next()) {
+    if (cancel && *cancel) throw std::runtime_error("the driver model's build was cancelled");
+    photos.push_back(std::move(*p));
+  }
+  PersonaModel m = build_driver_model(photos, cfg, video.string(), cancel);
   write_model(m, path);
   return m;
 }

@@ -42,8 +42,10 @@ PersonaModel build_driver_model(const std::vector<CollectionPhoto>& photos, cons
                                 const std::string& what, const std::atomic<bool>* cancel = nullptr);
 
 /// The model of the person in `video`, built from its frames (as `persona build VIDEO`
-/// would) or read from the cache. `status` hears one line when a build starts.
+/// would) or read from the cache. `status` hears one line when a build starts; `cancel`
+/// (optional) stops the build with an exception, nothing cached.
 PersonaModel driver_model_from_video(const std::filesystem::path& video, const Config& cfg,
-                                     const StatusFn& status);
+                                     const StatusFn& status,
+                                     const std::atomic<bool>* cancel = nullptr);
 
 }  // namespace persona::io

@@ -1,8 +1,10 @@
 #include "cli/puppet_stages.hpp"
 
+#include <atomic>
 #include <cstdio>
 #include <stdexcept>
 
+#include "cli/interrupt.hpp"
 #include "filters/calibrate.hpp"
 #include "filters/driver_flow.hpp"
 #include "filters/mesh_render.hpp"
@@ -68,7 +70,14 @@ std::unique_ptr<PuppetModels> load_puppet_models(const std::filesystem::path& pu
       return m;
     }
   } else {
-    m->driver = io::driver_model_from_video(input, cfg, status);
+    // Ctrl-C stops the build (it takes seconds) as it stops a run.
+    const std::atomic<bool>& stop = install_interrupt_handler();
+    try {
+      m->driver = io::driver_model_from_video(input, cfg, status, &stop);
+    } catch (const std::exception&) {
+      if (stop) throw Interrupted();
+      throw;
+    }
   }
   if (m->driver.grid.size() != m->puppet.grid.size())
     throw std::runtime_error("the driver and puppet models are on different canonical grids");

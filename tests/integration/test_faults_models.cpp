@@ -1,5 +1,5 @@
-// Ctrl-C while `persona run` builds the driver's model from the clip (the cache): exit 130,
-// the old output untouched, and the cache holds complete models only.
+// Ctrl-C while `persona run` builds the driver's model from the clip (the cache): exit 130
+// promptly, the old output untouched, and the cache holds complete models only.
 #include <catch2/catch.hpp>
 
 #include <fstream>
@@ -48,4 +48,11 @@ TEST_CASE("faults: SIGINT while run builds the driver's model: nothing half-writ
   }
   for (const auto& e : fs::directory_iterator(dir.path))
     REQUIRE(e.path().filename().string().find(".tmp-") == std::string::npos);
+  // The build stops at the signal (it polls the flag while it decodes and between photos and
+  // steps) instead of finishing first: half a second into a build of seconds, nothing is cached.
+  int cached = 0;
+  if (fs::exists(cache))
+    for (const auto& e : fs::recursive_directory_iterator(cache))
+      cached += e.path().extension() == ".persona";
+  CHECK(cached == 0);
 }
