@@ -90,9 +90,10 @@ PERSONA_SIMD_DISPATCH void add_photo(float k, const float* __restrict response,
 }
 
 // Makes `m` a buffer of `size` for this call's result: a new one while a caller still holds
-// the last result, so that it stays valid without a copy.
+// the last result, so that it stays valid without a copy. The count is read atomically:
+// another thread (the render of an earlier frame) may be dropping its reference.
 void renew(cv::Mat3f& m, cv::Size size) {
-  if (m.u && m.u->refcount > 1) m.release();
+  if (m.u && CV_XADD(&m.u->refcount, 0) > 1) m.release();
   m.create(size);
 }
 
