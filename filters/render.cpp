@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cstdint>
+#include <stdexcept>
 
 #include <opencv2/imgproc.hpp>
 
@@ -153,8 +154,13 @@ void RenderStage::draw(const FrameRecord& frame, cv::Mat3b& out) {
     vertices_[i] = {v[0], v[1], v[2]};
   }
   if (deform) mark_mouth_interior();
-  cv::Mat4f grid = texture_.rowRange(0, base_.rows);
-  cv::cvtColor(frame.texture, grid, cv::COLOR_BGR2BGRA);
+  if (frame.texture.size() != base_.size())
+    throw std::runtime_error("render: the frame's texture is not the puppet's grid size");
+  for (int y = 0; y < base_.rows; ++y) {
+    const cv::Vec3f* t = frame.texture[y];
+    cv::Vec4f* padded = texture_[y];
+    for (int x = 0; x < base_.cols; ++x) padded[x] = {t[x][0], t[x][1], t[x][2], 0};
+  }
   raster_.render(vertices_, triangles_, uv_, texture_, compose(to_driver_, *frame.pose),
                  frame.camera, out.size());
 

@@ -115,7 +115,11 @@ void Rasterizer::begin(const std::vector<cv::Point3f>& vertices,
     samples_ = cv::Mat_<std::uint16_t>::zeros(size);
     hit_.create(size), edge_.create(size), dilated_.create(size);
   } else if (!bounds_.empty()) {
-    colour_(bounds_).setTo(0), coverage_(bounds_).setTo(0), inv_depth_(bounds_).setTo(0);
+    // Row by row (all-zero bytes are 0.f): cheaper than setTo's general fill.
+    for (cv::Mat* m :
+         {&colour_, static_cast<cv::Mat*>(&coverage_), static_cast<cv::Mat*>(&inv_depth_)})
+      for (int y = bounds_.y; y < bounds_.br().y; ++y)
+        std::memset(m->ptr(y, bounds_.x), 0, bounds_.width * m->elemSize());
   }
 
   projected_.resize(vertices.size());
