@@ -4,6 +4,8 @@
 #include <cstdio>
 #include <stdexcept>
 
+#include <oneapi/tbb/task_group.h>
+
 #include "cli/interrupt.hpp"
 #include "filters/calibrate.hpp"
 #include "filters/driver_flow.hpp"
@@ -44,39 +46,45 @@ std::unique_ptr<PuppetModels> load_puppet_models(const std::filesystem::path& pu
   if (puppet.empty())
     throw std::runtime_error("this mode needs the puppet's model: --puppet MODEL");
   auto m = std::make_unique<PuppetModels>();
-  m->puppet = io::read_model(puppet);
   const io::StatusFn status = [](const std::string& line) {
     std::fprintf(stderr, "persona run: %s\n", line.c_str());
   };
   if (!driver_model.empty()) {
-    if (std::filesystem::equivalent(puppet, driver_model))
+    if (std::filesystem::exists(puppet) && std::filesystem::exists(driver_model) &&
+        std::filesystem::equivalent(puppet, driver_model))
       throw std::runtime_error(puppet.string() + ": given as both the puppet and the driver model");
-    m->driver = io::read_model(driver_model);
-  } else if (input.rfind("/dev/video", 0) == 0 || input == "-") {
-    // A camera's model is cached by its name; a pipe's content is not known beforehand.
-    m->input = input;
-    if (input != "-") m->driver_cache = io::driver_cache_path(input, cfg);
-    auto cached =
-        m->driver_cache.empty() ? std::nullopt : io::read_cached_model(m->driver_cache, status);
-    if (cached) {
+    // Both read at once (each is a zlib stream to inflate); the puppet's error comes first.
+    tbb::task_group read;
+    read.run([&] { m->driver = io::read_model(driver_model); });
+    m->puppet = io::read_model(puppet);
+    read.wait();
+  } else {
+    m->puppet = io::read_model(puppet);
+    if (input.rfind("/dev/video", 0) == 0 || input == "-") {
+      // A camera's model is cached by its name; a pipe's content is not known beforehand.
+      m->input = input;
+      if (input != "-") m->driver_cache = io::driver_cache_path(input, cfg);
+      auto cached =
+          m->driver_cache.empty() ? std::nullopt : io::read_cached_model(m->driver_cache, status);
+      if (!cached) {
+        m->calibrate = true;
+        m->calibration_wait = input == "-";
+        return m;
+      }
       std::fprintf(
           stderr,
           "persona run: the driver model cached for %s (%s; delete it to calibrate again)\n",
           input.c_str(), m->driver_cache.c_str());
       m->driver = std::move(*cached);
     } else {
-      m->calibrate = true;
-      m->calibration_wait = input == "-";
-      return m;
-    }
-  } else {
-    // Ctrl-C stops the build (it takes seconds) as it stops a run.
-    const std::atomic<bool>& stop = install_interrupt_handler();
-    try {
-      m->driver = io::driver_model_from_video(input, cfg, status, &stop);
-    } catch (const std::exception&) {
-      if (stop) throw Interrupted();
-      throw;
+      // Ctrl-C stops the build (it takes seconds) as it stops a run.
+      const std::atomic<bool>& stop = install_interrupt_handler();
+      try {
+        m->driver = io::driver_model_from_video(input, cfg, status, &stop);
+      } catch (const std::exception&) {
+        if (stop) throw Interrupted();
+        throw;
+      }
     }
   }
   if (m->driver.grid.size() != m->puppet.grid.size())
@@ -129,22 +137,38 @@ std::vector<std::unique_ptr<Stage>> puppet_stages(const std::string& mode, const
                                                   const Config& cfg) {
   if (!is_puppet_mode(mode)) throw std::logic_error("not a puppet mode: " + mode);
   if (m.calibrate) return calibrating_stages(mode, m, cfg);
-  std::vector<std::unique_ptr<Stage>> stages;
-  stages.push_back(std::make_unique<TrackStage>(TrackParams::from_config(cfg)));
-  stages.push_back(std::make_unique<PoseStage>(m.driver, PoseParams::from_config(cfg)));
-  stages.push_back(std::make_unique<DriverFlowStage>(m.driver, DriverFlowParams::from_config(cfg)));
+  // The stages are independent until they run, so they are made at once: loading the
+  // landmark model, the pair's correspondence flow and the texture's precomputation are
+  // most of a run's start.
+  const bool mesh = mode == "mesh";
+  std::vector<std::unique_ptr<Stage>> stages(mesh ? 5 : 6);
   CorrespondenceParams corr;
   corr.alpha = cfg.real("driver_flow.alpha", 0.0, 1000.0);
-  stages.push_back(std::make_unique<TransferStage>(
-      m.driver, m.puppet, TransferParams::from_config(cfg, m.puppet.grid), corr));
-  if (mode == "mesh") {
-    stages.push_back(std::make_unique<MeshRenderStage>(m.puppet, m.driver, no_face_policy(cfg)));
+  tbb::task_group made;
+  made.run([&] { stages[0] = std::make_unique<TrackStage>(TrackParams::from_config(cfg)); });
+  made.run([&] {
+    stages[1] = std::make_unique<PoseStage>(m.driver, PoseParams::from_config(cfg));
+    stages[2] = std::make_unique<DriverFlowStage>(m.driver, DriverFlowParams::from_config(cfg));
+  });
+  made.run([&] {
+    stages[3] = std::make_unique<TransferStage>(
+        m.driver, m.puppet, TransferParams::from_config(cfg, m.puppet.grid), corr);
+  });
+  if (mesh) {
+    made.run([&] {
+      stages[4] = std::make_unique<MeshRenderStage>(m.puppet, m.driver, no_face_policy(cfg));
+    });
   } else {
-    stages.push_back(
-        std::make_unique<TextureStage>(m.puppet, m.driver, TextureParams::from_config(cfg)));
-    stages.push_back(
-        std::make_unique<RenderStage>(m.puppet, m.driver, RenderParams::from_config(cfg, mode)));
+    made.run([&] {
+      stages[4] =
+          std::make_unique<TextureStage>(m.puppet, m.driver, TextureParams::from_config(cfg));
+    });
+    made.run([&] {
+      stages[5] =
+          std::make_unique<RenderStage>(m.puppet, m.driver, RenderParams::from_config(cfg, mode));
+    });
   }
+  made.wait();
   if (cfg.boolean("run.visible_mark"))
     stages.push_back(std::make_unique<SyntheticMarkStage>(cfg.string("run.mark_text")));
   return stages;
