@@ -111,11 +111,13 @@ const RunStats& Pipeline::run(const FrameSource& source, const FrameSink& sink,
   // The feeder blocks on tokens outside the graph, so the graph gets an arena of its own
   // with a worker for every core: the calling thread's implicit arena keeps a slot for the
   // caller, which never takes it, and left the graph one worker, every frame through every
-  // stage in turn (38 fps on 640x480 with 2 cores; 61 with two frames at once).
+  // stage in turn (38 fps on 640x480 with 2 cores; 61 with two frames at once). The arena
+  // keeps one more slot, for the caller's own calls into it (making the graph, waiting for
+  // it at the end), so that they run on the caller rather than being handed to a worker.
   const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   oneapi::tbb::global_control workers(oneapi::tbb::global_control::max_allowed_parallelism,
                                       cores + 1);
-  oneapi::tbb::task_arena arena(cores, 0);
+  oneapi::tbb::task_arena arena(cores + 1, 1);
   std::optional<flow::graph> graph;
   arena.execute([&] { graph.emplace(); });  // a graph spawns its tasks where it was made
   flow::graph& g = *graph;
