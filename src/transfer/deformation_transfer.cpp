@@ -35,21 +35,18 @@ GridSurface grid_surface(const cv::Mat1f& depth, const cv::Mat1b& mask, const Ca
       s.points(v, u) = {p.x, p.y, p.z};
     }
   s.normals = shape_normals(depth, grid);
-  s.du.create(depth.size());
-  s.dv.create(depth.size());
+  s.mask = mask.clone();
+  // Per pixel the point and the rows of (J^T J)^-1 J^T for the tangents J = [du dv] (central
+  // differences, one-sided at the border).
   const int W = depth.cols, H = depth.rows;
+  s.frames.resize(depth.total());
   for (int v = 0; v < H; ++v)
     for (int u = 0; u < W; ++u) {
       const int u0 = std::max(u - 1, 0), u1 = std::min(u + 1, W - 1);
       const int v0 = std::max(v - 1, 0), v1 = std::min(v + 1, H - 1);
-      s.du(v, u) = (s.points(v, u1) - s.points(v, u0)) / float(u1 - u0);
-      s.dv(v, u) = (s.points(v1, u) - s.points(v0, u)) / float(v1 - v0);
-    }
-  s.mask = mask.clone();
-  s.frames.resize(depth.total());
-  for (int v = 0; v < H; ++v)
-    for (int u = 0; u < W; ++u) {
-      const cv::Vec3f p = s.points(v, u), du = s.du(v, u), dv = s.dv(v, u);
+      const cv::Vec3f p = s.points(v, u);
+      const cv::Vec3f du = (s.points(v, u1) - s.points(v, u0)) / float(u1 - u0);
+      const cv::Vec3f dv = (s.points(v1, u) - s.points(v0, u)) / float(v1 - v0);
       const float a = du.dot(du), b = du.dot(dv), c = dv.dot(dv), det = a * c - b * b;
       // A degenerate frame (never on a depth map, whose tangents carry the grid's x and y)
       // takes no step.

@@ -32,12 +32,11 @@ struct SurfaceFrame {
   float step_u[3], step_v[3];
 };
 
-/// A mean mesh as images on its grid: vertex positions (cm), unit normals, and the tangents
-/// along grid columns and rows (central differences, cm per grid pixel).
+/// A mean mesh as images on its grid: vertex positions (cm), unit normals, and the frames
+/// Gauss-Newton reads (from the tangents along grid columns and rows, cm per grid pixel).
 struct GridSurface {
   cv::Mat3f points;
   cv::Mat3f normals;
-  cv::Mat3f du, dv;
   cv::Mat1b mask;
   std::vector<SurfaceFrame> frames;  ///< row-major, for locate_on_surface
 };
