@@ -140,13 +140,13 @@ const RunStats& Pipeline::run(const FrameSource& source, const FrameSink& sink,
     nodes.push_back(std::move(seq));
   };
 
-  bool out_of_order = false;  // a parallel stage ran since the last sequencer
+  // Source order is restored before every serial stage but the first (the feeder puts
+  // frames in order) and before the sink: not only a parallel stage reorders frames, a
+  // serial node hands its next frame to another worker before it passes on the last one,
+  // so two frames can overtake between serial nodes.
   for (std::size_t i = 0; i < n_stages; ++i) {
     Stage& stage = *stages_[i];
-    if (stage.serial() && out_of_order) {
-      add_sequencer();
-      out_of_order = false;
-    }
+    if (stage.serial() && tail) add_sequencer();
     auto node = std::make_unique<Node>(
         g, stage.serial() ? flow::serial : flow::unlimited, [&stage, i, &error](RecordPtr r) {
           if (error.failed()) return r;  // draining after an error: pass frames on untouched
@@ -162,9 +162,8 @@ const RunStats& Pipeline::run(const FrameSource& source, const FrameSink& sink,
     link(*node, tail);
     tail = node.get();
     nodes.push_back(std::move(node));
-    out_of_order = out_of_order || !stage.serial();
   }
-  if (out_of_order) add_sequencer();
+  if (tail) add_sequencer();
 
   flow::function_node<RecordPtr, flow::continue_msg> sink_node(
       g, flow::serial, [&](const RecordPtr& r) {

@@ -1,14 +1,15 @@
 // The streaming pipeline: a oneTBB flow graph with the stages as nodes over one
 // per-frame record, between a source and a sink (DESIGN §5).
 //
-//   feeder --> stage --> stage ... --> [sequencer] --> sink
-//     ^                                                  |
-//     +---------- in-flight limit (tokens) --------------+
+//   feeder --> stage --> [sequencer] --> stage ... --> sequencer --> sink
+//     ^                                                                 |
+//     +------------------- in-flight limit (tokens) --------------------+
 //
 // The feeder takes a token per frame and the sink returns it, so at most max_in_flight
 // frames are inside the graph and latency is bounded. Stateless stages may work on
-// several frames at once; a sequencer restores source order before each serial stage
-// that follows them and before the sink. Two source policies:
+// several frames at once; a sequencer restores source order before every serial stage but
+// the first and before the sink (frames also overtake each other between serial nodes).
+// Two source policies:
 //  - file: the source is pulled only when a token is free (back-pressure): nothing is
 //    dropped, frames out == frames in;
 //  - live: the source is pulled on its own thread as fast as it delivers and only the
