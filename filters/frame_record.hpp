@@ -31,6 +31,7 @@ struct FrameRecord {
   std::vector<cv::Point2f> driver_fiducials;  // driver_flow: the 49 fiducials on the driver grid
   cv::Mat3f puppet_displacement;  // transfer: displacement of the puppet's mean mesh (cm)
   cv::Mat3f texture;              // texture: the puppet's texture for this frame (BGR, 0-255)
+  cv::Mat2f texture_uv;  // texture: where `texture` holds each mean-grid point; empty: there
 };
 
 using RecordPtr = std::shared_ptr<FrameRecord>;

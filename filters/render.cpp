@@ -23,7 +23,6 @@ RenderParams RenderParams::from_config(const Config& cfg, const std::string& mod
   else
     throw std::invalid_argument("render: not an output mode: " + mode);
   p.no_face = no_face_policy(cfg);
-  p.texture = TextureParams::from_config(cfg).mode;
   p.mesh_step = static_cast<int>(cfg.integer("render.mesh_step", 1, 8));
   p.mouth_stretch = cfg.real("render.mouth_stretch", 1.0, 100.0);
   const auto colour = [&](const char* key) {
@@ -142,20 +141,30 @@ void RenderStage::mark_mouth_interior() {
 }
 
 void RenderStage::draw(const FrameRecord& frame, cv::Mat3b& out) {
-  const bool deform = params_.texture == TextureMode::neutral && !frame.puppet_displacement.empty();
-  // The mesh's vertices, moved; the last frame's interior copies and triangles undone.
+  const bool deform = !frame.puppet_displacement.empty();
+  if (frame.texture.size() != base_.size() ||
+      (!frame.texture_uv.empty() && frame.texture_uv.size() != base_.size()))
+    throw std::runtime_error("render: the frame's texture is not the puppet's grid size");
+  // The mesh's vertices, moved, and their texture coordinates; the last frame's interior
+  // copies and triangles undone.
   const size_t n = mesh_.vertices.size();
   vertices_.resize(n);
   uv_.resize(n);
   for (const int t : mouth_triangles_) triangles_[t] = mesh_.triangles[t];
+  const cv::Point2f last(static_cast<float>(base_.cols - 1), static_cast<float>(base_.rows - 1));
   for (size_t i = 0; i < n; ++i) {
-    cv::Vec3f v = at(base_, mesh_.grid_uv[i]);
-    if (deform) v += at(frame.puppet_displacement, mesh_.grid_uv[i]);
+    const cv::Point2f g = mesh_.grid_uv[i];
+    cv::Vec3f v = at(base_, g);
+    if (deform) v += at(frame.puppet_displacement, g);
     vertices_[i] = {v[0], v[1], v[2]};
+    if (frame.texture_uv.empty()) {
+      uv_[i] = g;
+    } else {
+      const cv::Vec2f t = frame.texture_uv(cvRound(g.y), cvRound(g.x));
+      uv_[i] = {std::clamp(t[0], 0.f, last.x), std::clamp(t[1], 0.f, last.y)};
+    }
   }
-  if (deform) mark_mouth_interior();
-  if (frame.texture.size() != base_.size())
-    throw std::runtime_error("render: the frame's texture is not the puppet's grid size");
+  if (deform && frame.texture_uv.empty()) mark_mouth_interior();
   for (int y = 0; y < base_.rows; ++y) {
     const cv::Vec3f* t = frame.texture[y];
     cv::Vec4f* padded = texture_[y];

@@ -1,8 +1,10 @@
 // render: the textured puppet in the output frame (DESIGN §4.7). The puppet's mesh, deformed
-// by the transfer (neutral texture) or rigid (expression texture, which carries the
-// expression itself), is rasterized with the frame's texture under the driver's pose and
-// camera. The mouth interior: triangles between the lips that the deformation stretches
-// open are drawn in the interior colour, so an opening mouth never smears lip texture.
+// by the transfer, is rasterized with the frame's texture under the driver's pose and
+// camera. The mouth interior: with a neutral texture, triangles between the lips that the
+// deformation stretches open are drawn in the interior colour, so an opening mouth never
+// smears lip texture; an expression texture (warped to the target expression) comes with
+// its texture coordinates, and there the stretched triangles show the mouth interior of
+// the photos with that expression.
 // Output modes: `face` — the puppet on a plain background; `composite` — the puppet's face
 // colour-matched to the driver's and blended in with feathered edges; `side-by-side` —
 // driver | composite. Frames without a face follow the no-face policy.
@@ -22,7 +24,6 @@ enum class OutputMode { face, composite, side_by_side };
 struct RenderParams {
   OutputMode mode = OutputMode::composite;
   NoFacePolicy no_face = NoFacePolicy::hold;
-  TextureMode texture = TextureMode::neutral;
   int mesh_step = 3;                    ///< grid pixels between mesh vertices
   double mouth_stretch = 2.5;           ///< area ratio above which a mouth triangle is interior
   cv::Vec3f mouth_colour{35, 30, 55};   ///< BGR of the mouth interior
@@ -46,7 +47,7 @@ class RenderStage : public Stage {
   /// The puppet drawn into `out` (a copy of the driver frame, or the background).
   void draw(const FrameRecord& frame, cv::Mat3b& out);
   /// Mouth triangles stretched open get interior-coloured copies (vertices_ is this frame's
-  /// mesh).
+  /// mesh; the texture is on the mean grid).
   void mark_mouth_interior();
 
   const PersonaModel& puppet_;

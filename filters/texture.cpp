@@ -18,11 +18,13 @@ FrameFormat TextureStage::configure(const FrameFormat& input) {
 void TextureStage::process(FrameRecord& frame) {
   if (frame.driver_fiducials.size() != driver_mean_.size()) {
     frame.texture.release();
+    frame.texture_uv.release();
     texture_.reset();
     return;
   }
   const auto target = target_fiducials(puppet_mean_, frame.driver_fiducials, driver_mean_);
-  frame.texture = texture_.synthesize(target);  // kept while the frame holds it
+  frame.texture = texture_.synthesize(target);  // kept while the frame holds them
+  frame.texture_uv = texture_.texture_coordinates();
 }
 
 }  // namespace persona

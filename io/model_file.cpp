@@ -148,6 +148,11 @@ void write_model(const PersonaModel& m, const std::filesystem::path& path) {
        {&m.average_frontal, &m.average_tps, &m.average_dense, &m.average_multiscale})
     w.put_mat(*a);
   w.put<std::uint32_t>(m.photos.size());
+  for (size_t i = 0; i < m.photos.size(); ++i)
+    if (m.photos[i].frontal.size() != m.mask.size() ||
+        m.photos[i].frontal_visible.size() != m.mask.size())
+      throw std::invalid_argument(path.string() + ": photo " + std::to_string(i) +
+                                  " lacks its frontalized image (format 2 stores it)");
   for (const auto& p : m.photos) {
     w.put_string(p.source);
     w.put_mat(p.texture);
@@ -155,6 +160,8 @@ void write_model(const PersonaModel& m, const std::filesystem::path& path) {
     put_points(w, p.fiducials);
     w.put_mat(p.flow);
     for (int k = 0; k < 3; ++k) w.put(p.angles[k]);
+    w.put_mat(p.frontal);
+    w.put_mat(p.frontal_visible);
   }
   const std::string& raw = w.bytes();
 
@@ -294,6 +301,10 @@ PersonaModel read_model(const std::filesystem::path& path) {
     p.fiducials = get_points(r, name);
     p.flow = r.get_mat(CV_16FC2, H, W);
     for (int k = 0; k < 3; ++k) p.angles[k] = r.get<float>();
+    if (version >= 2) {
+      p.frontal = r.get_mat(CV_8UC3, H, W);
+      p.frontal_visible = r.get_mat(CV_8UC1, H, W);
+    }
   }
   if (!r.at_end()) throw std::runtime_error(name + ": corrupt model (payload too long)");
   return m;

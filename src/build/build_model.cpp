@@ -352,6 +352,8 @@ PersonaModel ModelBuilder::finish(const ProgressFn& progress, const std::atomic<
     a.visible = dense_valid[i];
     a.fiducials = fronts[i].fiducials;
     fp.displacement.convertTo(a.flow, CV_16FC2);
+    frontal[i].convertTo(a.frontal, CV_8UC3);
+    a.frontal_visible = frontal_valid[i].clone();
     const HeadAngles h = head_angles(fronts[i].pose);
     a.angles = cv::Vec3f(h.yaw, h.pitch, h.roll);
   });

@@ -200,6 +200,8 @@ nlohmann::json make_report(const std::vector<FrameRecord>& frames, const RunCoun
     if (!std::isnan(f.identity_puppet))
       p["identity_margin"] = figure(f.identity_driver - f.identity_puppet);
     if (!std::isnan(f.self.mse)) p["psnr"] = figure(psnr(f.self.mse)), p["ssim"] = f.self.ssim;
+    if (!std::isnan(f.mouth.mse))
+      p["mouth_psnr"] = figure(psnr(f.mouth.mse)), p["mouth_ssim"] = f.mouth.ssim;
     per.push_back(p);
   }
   r["per_frame"] = per;

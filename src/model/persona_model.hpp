@@ -22,7 +22,14 @@ struct AlignedPhoto {
   /// Collection-Flow displacement D^i, texture(x) = tps_aligned(x + D^i(x)), in grid
   /// pixels as half floats (CV_16FC2): sub-pixel flows lose nothing that matters.
   cv::Mat flow;
-  cv::Vec3f angles;  ///< head yaw, pitch, roll in the photo, degrees
+  /// The photo frontalized onto the grid before any non-rigid alignment, in the frame of
+  /// `fiducials`: texture(x) = frontal(T(x + D^i(x))) with T the smooth TPS from the mean
+  /// fiducials to these. The expression mode warps it straight to a target expression, so
+  /// that an open mouth is not first closed onto the mean's (format 2; empty when read
+  /// from a format-1 file).
+  cv::Mat3b frontal;
+  cv::Mat1b frontal_visible;  ///< 255 where `frontal` saw the face
+  cv::Vec3f angles;           ///< head yaw, pitch, roll in the photo, degrees
 };
 
 /// Photos seen by `persona build` that did not make it into the model, by reason.
@@ -30,7 +37,7 @@ using RejectionCounts = std::map<std::string, int>;
 
 struct PersonaModel {
   /// Bumped on every incompatible change of the file layout (io/model_file).
-  static constexpr std::uint32_t kFormatVersion = 1;
+  static constexpr std::uint32_t kFormatVersion = 2;
 
   CanonicalGrid grid;
   cv::Mat1b mask;                           ///< face region on the grid (the template's)

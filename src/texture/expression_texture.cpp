@@ -29,6 +29,7 @@ TextureParams TextureParams::from_config(const Config& cfg) {
                : TextureMode::neutral;
   p.tps_lambda = cfg.real("tps.lambda", 0.0, 1e6);
   p.tps_step = static_cast<int>(cfg.integer("texture.tps_step", 1, 32));
+  p.mouth_feather_px = cfg.real("texture.mouth_feather_px", 0.1, 20.0);
   p.visibility_erode_px = static_cast<int>(cfg.integer("texture.visibility_erode_px", 0, 50));
   // The render's triangles span mesh_step grid px from their corners, all inside the mask,
   // and a bilinear lookup reads one texel further.
@@ -47,18 +48,23 @@ std::vector<cv::Point2f> target_fiducials(const std::vector<cv::Point2f>& puppet
 
 namespace {
 
+// The rim of what a photo saw, left out: there the face was seen at a grazing angle and
+// its warp smears the texture.
+cv::Mat1b erode_rim(const cv::Mat1b& visible, int erode_px) {
+  if (erode_px <= 0) return visible;
+  cv::Mat1b eroded;
+  cv::erode(visible, eroded,
+            cv::getStructuringElement(cv::MORPH_ELLIPSE, {2 * erode_px + 1, 2 * erode_px + 1}),
+            {-1, -1}, 1, cv::BORDER_REPLICATE);
+  return eroded;
+}
+
 // The visibility of a photo at each pyramid level: its Gaussian pyramid (0-1), so a band
-// sees the mask at the resolution the band has. The rim of what the photo saw is eroded
-// first: there the face was seen at a grazing angle and its warp smears the texture.
+// sees the mask at the resolution the band has; its rim eroded first (erode_rim).
 std::vector<cv::Mat1f> visibility_pyramid(const cv::Mat1b& visible, int levels, int erode_px) {
   std::vector<cv::Mat1f> v(levels);
-  cv::Mat1b eroded = visible;
-  if (erode_px > 0)
-    cv::erode(visible, eroded,
-              cv::getStructuringElement(cv::MORPH_ELLIPSE, {2 * erode_px + 1, 2 * erode_px + 1}),
-              {-1, -1}, 1, cv::BORDER_REPLICATE);
   cv::Mat1f g;
-  eroded.convertTo(g, CV_32F, 1.0 / 255);
+  erode_rim(visible, erode_px).convertTo(g, CV_32F, 1.0 / 255);
   for (int l = levels - 1; l >= 0; --l) {
     v[l] = g;
     if (l > 0) cv::pyrDown(g, g);
@@ -125,12 +131,24 @@ ExpressionTexture::ExpressionTexture(const PersonaModel& model, const TexturePar
   if (params.top_k < 1) throw std::invalid_argument("texture: top_k must be >= 1");
   if (params.region_margin_px < 0)
     throw std::invalid_argument("texture: region_margin_px must be >= 0");
+  const bool expression = params.mode == TextureMode::expression;
+  const cv::Size grid = model.photos[0].texture.size();
+  if (expression)
+    for (const AlignedPhoto& p : model.photos)
+      if (p.frontal.size() != grid || p.frontal_visible.size() != grid || p.flow.size() != grid)
+        throw std::runtime_error(
+            "texture: the expression mode needs the model's frontalized photos, which models "
+            "of format 1 lack; rebuild the model with this persona");
+  // The builder's TPS smoothing, which the photos' alignment maps must repeat.
+  const double build_lambda =
+      model.params.empty()
+          ? params.tps_lambda
+          : Config::from_string(model.params, "the model's parameters").real("tps.lambda", 0, 1e9);
   const int L = params.levels;
   mean49_ = fiducials49(model.mean_fiducials);
   for (const AlignedPhoto& p : model.photos) photo49_.push_back(fiducials49(p.fiducials));
 
   // The region: the mask grown by the margin, every pixel without a mask; its runs per level.
-  const cv::Size grid = model.photos[0].texture.size();
   cv::Mat1b needed(grid, 255);
   if (!model.mask.empty()) {
     if (model.mask.size() != grid)
@@ -156,50 +174,57 @@ ExpressionTexture::ExpressionTexture(const PersonaModel& model, const TexturePar
   pixels_.assign(L, 0);
   for (int l = 1; l < L; ++l)
     for (const Run& r : runs_[l]) pixels_[l] += r.x1 - r.x0;
-  // Calls f(region pixel index, y, x) over level l's region, in run order.
-  const auto each = [&](int l, const auto& f) {
-    int p = 0;
-    for (const Run& r : runs_[l])
-      for (int x = r.x0; x < r.x1; ++x) f(p++, r.y, x);
-  };
 
-  bands_.resize(n);
+  // Per photo: its pyramid, R = L^alpha x visibility and (neutral mode) its bands over the
+  // region; in the expression mode its alignment map into the frontalized image.
+  if (!expression) bands_.resize(n);
   std::vector<std::vector<cv::Mat>> pyramids(n);
-  std::vector<std::vector<cv::Mat1f>> vis(n);
+  std::vector<std::vector<cv::Mat1f>> vis(n), responses(n);
+  if (expression) {
+    to_frontal_.resize(n);
+    frontal_visible_.resize(n);
+  }
   cv::parallel_for_(cv::Range(0, int(n)), [&](const cv::Range& r) {
     for (int i = r.start; i < r.end; ++i) {
-      cv::Mat3f photo;
-      model.photos[i].texture.convertTo(photo, CV_32F);
+      const AlignedPhoto& photo = model.photos[i];
+      cv::Mat3f texture;
+      photo.texture.convertTo(texture, CV_32F);
       // One bank per photo: its pyramid and detail responses (texture/pyramid).
-      const BlendBank one = make_blend_bank({photo}, L);
+      const BlendBank one = make_blend_bank({texture}, L);
       pyramids[i] = one.pyramids[0];
-      vis[i] = visibility_pyramid(model.photos[i].visible, L, params.visibility_erode_px);
-      bands_[i].resize(L);
+      vis[i] = visibility_pyramid(photo.visible, L, params.visibility_erode_px);
+      responses[i].resize(L);
       for (int l = 1; l < L; ++l) {
-        cv::Mat1f response;
         if (params.weights.alpha == 1)
-          response = one.responses[0][l];
-        else
-          cv::pow(one.responses[0][l], params.weights.alpha, response);
-        const cv::Mat1f R = response.mul(vis[i][l]);
-        const cv::Mat3f band = pyramids[i][l];
-        Band& b = bands_[i][l];
-        const int m = pixels_[l];
-        b.response.resize(m);
-        b.band.resize(3 * m);
-        each(l, [&](int p, int y, int x) {
-          b.response[p] = R(y, x);
-          for (int c = 0; c < 3; ++c)
-            b.band[c * m + p] = static_cast<std::int16_t>(
-                std::clamp(cvRound(band(y, x)[c] * kBandSteps), -32767, 32767));
-        });
+          responses[i][l] = one.responses[0][l].mul(vis[i][l]);
+        else {
+          cv::Mat1f a;
+          cv::pow(one.responses[0][l], params.weights.alpha, a);
+          responses[i][l] = a.mul(vis[i][l]);
+        }
       }
+      if (!expression) {
+        bands_[i].resize(L);
+        for (int l = 1; l < L; ++l)
+          fill_band(l, responses[i][l], cv::Mat1f(), pyramids[i][l], bands_[i][l]);
+        continue;
+      }
+      // T_i(x + D_i(x)): the builder's alignment of this photo, as one map (build_model).
+      cv::Mat2f flow;
+      photo.flow.convertTo(flow, CV_32F);
+      for (int y = 0; y < flow.rows; ++y)
+        for (int x = 0; x < flow.cols; ++x) flow(y, x) += cv::Vec2f(float(x), float(y));
+      const cv::Mat2f tps =
+          ThinPlateSpline(mean49_, photo49_[i], build_lambda).map(grid, params.tps_step);
+      cv::remap(tps, to_frontal_[i], flow, cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+      frontal_visible_[i] = erode_rim(photo.frontal_visible, params.visibility_erode_px);
     }
   });
 
   // Sums over the collection: the uniform term of every level, the level-0 average and the
   // visibility-weighted mean band (used where no photo has any weight).
   uniform_.resize(L);
+  uniform_image_.resize(L);
   average_band_.resize(L);
   collapsing_.resize(L);
   upsampled_.resize(L);
@@ -221,38 +246,85 @@ ExpressionTexture::ExpressionTexture(const PersonaModel& model, const TexturePar
     average_band_[l] = avg;
     // Level 0 is the mean band (l^-beta is infinite there: the uniform term alone).
     if (l == 0) continue;
-    const int m = pixels_[l];
-    uniform_[l].assign(4 * m, 0.f);
-    float* U = uniform_[l].data();
-    for (size_t i = 0; i < n; ++i) {
-      const std::vector<float>& R = bands_[i][l].response;
-      const cv::Mat3f& band = pyramids[i][l];
-      each(l, [&](int p, int y, int x) {
-        for (int c = 0; c < 3; ++c) U[c * m + p] += R[p] * band(y, x)[c];
-        U[3 * m + p] += R[p];
-      });
-    }
+    cv::Mat4f& U = uniform_image_[l];
+    U.create(size);
+    U.setTo(cv::Scalar::all(0));
+    for (size_t i = 0; i < n; ++i)
+      for (int y = 0; y < size.height; ++y) {
+        const float* R = responses[i][l][y];
+        const cv::Vec3f* band = pyramids[i][l].ptr<cv::Vec3f>(y);
+        cv::Vec4f* u = U[y];
+        for (int x = 0; x < size.width; ++x)
+          u[x] += cv::Vec4f(R[x] * band[x][0], R[x] * band[x][1], R[x] * band[x][2], R[x]);
+      }
+    if (expression) continue;
+    uniform_[l] = planar(l, U);
+    U.release();
   }
   scale_.assign(L, 1.0);
 }
 
-void ExpressionTexture::blend_level(int l, const std::vector<double>& k) {
-  // Level l of the collapse: the coarser levels' sum upsampled (upsampled_[l]) plus this
-  // level's band. Per region pixel, (num, den) = u (S_w, S_R) + sum_top s_i (R_i band_i, R_i),
-  // all scaled by scale_[l] so the largest coefficient is 1 (similarities can be 1e-30:
-  // keep floats sane); the band is num / den, the mean band where no photo has any weight.
-  // One run at a time, so the sums stay in the L1 cache.
-  const double u = params_.weights.tau * std::pow(double(l), -params_.weights.beta);
-  const float c = static_cast<float>(scale_[l]);
-  std::vector<std::pair<const Band*, float>> terms;
-  terms.reserve(top_.size());
-  for (size_t j = 0; j < top_.size(); ++j) {
-    const float kj = static_cast<float>(c * k[j]);
-    if (kj != 0) terms.emplace_back(&bands_[top_[j]][l], kj);
-  }
-  const float cu = static_cast<float>(c * u);
+std::vector<float> ExpressionTexture::planar(int l, const cv::Mat4f& image) const {
   const int m = pixels_[l];
-  const float* U = uniform_[l].data();
+  std::vector<float> out(4 * m);
+  int p = 0;
+  for (const Run& r : runs_[l])
+    for (int x = r.x0; x < r.x1; ++x, ++p)
+      for (int c = 0; c < 4; ++c) out[c * m + p] = image(r.y, x)[c];
+  return out;
+}
+
+void ExpressionTexture::fill_band(int l, const cv::Mat1f& response, const cv::Mat1f& visibility,
+                                  const cv::Mat3f& band, Band& b) const {
+  const int m = pixels_[l];
+  b.response.resize(m);
+  b.band.resize(3 * m);
+  int p = 0;
+  for (const Run& r : runs_[l]) {
+    const float* R = response[r.y];
+    const float* v = visibility.empty() ? nullptr : visibility[r.y];
+    const cv::Vec3f* g = band[r.y];
+    for (int x = r.x0; x < r.x1; ++x, ++p) {
+      b.response[p] = v ? R[x] * v[x] : R[x];
+      for (int c = 0; c < 3; ++c)
+        b.band[c * m + p] =
+            static_cast<std::int16_t>(std::clamp(cvRound(g[x][c] * kBandSteps), -32767, 32767));
+    }
+  }
+}
+
+void ExpressionTexture::warp_photo(int i, const cv::Mat2f& to_mean, std::vector<Band>& bands,
+                                   cv::Mat3f& photo, cv::Mat1f& visibility) const {
+  // One resampling of the frontalized photo: target grid -> mean grid -> its own image.
+  cv::Mat2f to_frontal;
+  cv::remap(to_frontal_[i], to_frontal, to_mean, cv::noArray(), cv::INTER_LINEAR,
+            cv::BORDER_REPLICATE);
+  cv::Mat3b photo8;
+  cv::remap(model_.photos[i].frontal, photo8, to_frontal, cv::noArray(), cv::INTER_LINEAR,
+            cv::BORDER_REPLICATE);
+  cv::Mat1b visible;
+  cv::remap(frontal_visible_[i], visible, to_frontal, cv::noArray(), cv::INTER_LINEAR,
+            cv::BORDER_CONSTANT, 0);
+  photo8.convertTo(photo, CV_32F);
+  const int L = params_.levels;
+  const BlendBank one = make_blend_bank({photo}, L);
+  const std::vector<cv::Mat1f> vis = visibility_pyramid(visible, L, 0);
+  visibility = vis[L - 1];
+  bands.resize(L);
+  for (int l = 1; l < L; ++l) {
+    cv::Mat1f response = one.responses[0][l];
+    if (params_.weights.alpha != 1) cv::pow(response, params_.weights.alpha, response);
+    fill_band(l, response, vis[l], one.pyramids[0][l], bands[l]);
+  }
+}
+
+void ExpressionTexture::blend_level(int l, float cu, const float* U, const std::vector<Term>& terms,
+                                    const cv::Mat3f& average) {
+  // Level l of the collapse: the coarser levels' sum upsampled (upsampled_[l]) plus this
+  // level's band. Per region pixel, (num, den) = cu (S_w, S_R) + sum_terms k_j (R_j band_j,
+  // R_j); the band is num / den, the mean band where no photo has any weight. One run at a
+  // time, so the sums stay in the L1 cache.
+  const int m = pixels_[l];
   const cv::Mat3f& up = upsampled_[l];
   cv::Mat3f& out = collapsing_[l];
   renew(out, up.size());
@@ -261,7 +333,7 @@ void ExpressionTexture::blend_level(int l, const std::vector<double>& k) {
   int y0 = 0, x0 = 0;
   const auto mean_band_to = [&](int y, int x) {
     for (; y0 <= y && y0 < up.rows; ++y0, x0 = 0) {
-      const cv::Vec3f* a = average_band_[l][y0];
+      const cv::Vec3f* a = average[y0];
       const cv::Vec3f* u = up[y0];
       cv::Vec3f* o = out[y0];
       const int end = y0 == y ? x : up.cols;
@@ -284,7 +356,7 @@ void ExpressionTexture::blend_level(int l, const std::vector<double>& k) {
       const std::int16_t* band = b->band.data() + p;
       add_photo(kj, b->response.data() + p, band, band + m, band + 2 * m, s, w);
     }
-    const cv::Vec3f* a = average_band_[l][r.y] + r.x0;
+    const cv::Vec3f* a = average[r.y] + r.x0;
     const cv::Vec3f* u = up[r.y] + r.x0;
     cv::Vec3f* o = out[r.y] + r.x0;
     for (int x = 0; x < w; ++x) {
@@ -306,7 +378,7 @@ const cv::Mat3f& ExpressionTexture::synthesize(const std::vector<cv::Point2f>& t
   if (target49.size() != mean49_.size())
     throw std::invalid_argument("texture: " + std::to_string(target49.size()) +
                                 " target fiducials, expected " + std::to_string(mean49_.size()));
-  const size_t n = bands_.size();
+  const size_t n = photo49_.size();
   const std::vector<double> s = expression_similarity(photo49_, target49, params_.weights.sigma);
   // Temporal smoothing of the weights (paper §7): the similarity is their only
   // frame-dependent factor.
@@ -331,27 +403,113 @@ const cv::Mat3f& ExpressionTexture::synthesize(const std::vector<cv::Point2f>& t
     const double top = std::max(u, k.empty() ? 0.0 : k[0]);
     scale_[l] = top > 0 ? 1 / top : 1;
   }
+  if (params_.mode == TextureMode::expression) move_to_target(target49);
   // collapse_pyramid, each level blended straight into the sum, in buffers kept across
-  // frames.
-  const cv::Mat3f* img = &average_band_[0];
+  // frames. Coefficients are scaled per level so the largest is 1 (similarities can be
+  // 1e-30: keep floats sane).
+  const bool expression = params_.mode == TextureMode::expression;
+  const std::vector<cv::Mat3f>& average = expression ? warped_average_ : average_band_;
+  const cv::Mat3f* img = &average[0];
+  std::vector<Term> terms;
   for (int l = 1; l < L; ++l) {
-    cv::pyrUp(*img, upsampled_[l], average_band_[l].size());
-    blend_level(l, k);
+    const double u = params_.weights.tau * std::pow(double(l), -params_.weights.beta);
+    const float c = static_cast<float>(scale_[l]);
+    terms.clear();
+    for (size_t j = 0; j < K; ++j) {
+      const float kj = static_cast<float>(c * k[j]);
+      if (kj != 0) terms.emplace_back(expression ? &warped_bands_[j][l] : &bands_[top_[j]][l], kj);
+    }
+    cv::pyrUp(*img, upsampled_[l], average[l].size());
+    blend_level(l, static_cast<float>(c * u),
+                expression ? warped_uniform_[l].data() : uniform_[l].data(), terms, average[l]);
     img = &collapsing_[l];
   }
-  const cv::Mat3f& collapsed = *img;
-  if (params_.mode == TextureMode::neutral) return collapsed;
-  // Expression mode: E(y) = T(psi(y)) with psi the smooth TPS taking the target fiducials
-  // to the mean ones: the blend, which lives on the mean shape, moved to the target.
-  const cv::Mat2f map =
-      ThinPlateSpline(target49, mean49_, params_.tps_lambda).map(collapsed.size());
-  renew(warped_, collapsed.size());
-  cv::remap(collapsed, warped_, map, cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
-  return warped_;
+  if (!expression) return *img;
+  cv::Mat3f& texture = L > 1 ? collapsing_[L - 1] : warped_average_[0];
+  fill_mouth(target49, k, texture);
+  return texture;
+}
+
+void ExpressionTexture::fill_mouth(const std::vector<cv::Point2f>& target49,
+                                   const std::vector<double>& k, cv::Mat3f& texture) const {
+  // The inner-lip polygon of the target (iBUG 61-63, 65-67; 60 and 64 are not fiducials),
+  // feathered: there the texture is the expression term alone, the K photos most like the
+  // target, whose mouths are open as far: the uniform term's mean mouth is closed lips.
+  static constexpr int kInnerLip[] = {43, 44, 45, 46, 47, 48};
+  constexpr int kShift = 3;
+  std::vector<cv::Point> poly;
+  for (int i : kInnerLip)
+    poly.emplace_back(cvRound(target49[i].x * (1 << kShift)),
+                      cvRound(target49[i].y * (1 << kShift)));
+  // Only the polygon's box and the feather's reach around it.
+  const int reach = cvCeil(3 * params_.mouth_feather_px) + 1;
+  cv::Rect box = cv::boundingRect(poly);
+  box = cv::Rect(box.x >> kShift, box.y >> kShift, (box.width >> kShift) + 2,
+                 (box.height >> kShift) + 2);
+  box = (box - cv::Point(reach, reach) + cv::Size(2 * reach, 2 * reach)) &
+        cv::Rect(0, 0, texture.cols, texture.rows);
+  if (box.empty()) return;
+  for (cv::Point& q : poly) q -= cv::Point(box.x << kShift, box.y << kShift);
+  cv::Mat1f mask(box.size(), 0.f);
+  cv::fillPoly(mask, std::vector<std::vector<cv::Point>>{poly}, 1.0, cv::LINE_AA, kShift);
+  cv::GaussianBlur(mask, mask, {0, 0}, params_.mouth_feather_px, 0, cv::BORDER_CONSTANT);
+  const double top = k.empty() ? 0 : k[0];
+  for (int y = 0; y < box.height; ++y)
+    for (int x = 0; x < box.width; ++x) {
+      const float m = mask(y, x);
+      if (m < 1e-3f) continue;
+      const int gy = box.y + y, gx = box.x + x;
+      cv::Vec3f num(0, 0, 0);
+      float den = 0;
+      for (size_t j = 0; j < warped_photo_.size(); ++j) {
+        const float w = static_cast<float>(k[j] / top) * warped_visible_[j](gy, gx);
+        num += w * warped_photo_[j](gy, gx);
+        den += w;
+      }
+      if (den > 1e-6f) texture(gy, gx) = (1 - m) * texture(gy, gx) + m * num / den;
+    }
+}
+
+void ExpressionTexture::move_to_target(const std::vector<cv::Point2f>& target49) {
+  // psi: the smooth TPS taking the target fiducials to the mean ones, so that photo i seen
+  // at target pixel y is its frontalized image at T_i(psi(y) + D_i(psi(y))).
+  const int L = params_.levels;
+  const cv::Size grid = average_band_[L - 1].size();
+  const cv::Mat2f psi =
+      ThinPlateSpline(target49, mean49_, params_.tps_lambda).map(grid, params_.tps_step);
+  uv_ = ThinPlateSpline(mean49_, target49, params_.tps_lambda).map(grid, params_.tps_step);
+  const int K = static_cast<int>(top_.size());
+  warped_bands_.resize(K);
+  warped_photo_.resize(K);
+  warped_visible_.resize(K);
+  cv::parallel_for_(cv::Range(0, K), [&](const cv::Range& r) {
+    for (int j = r.start; j < r.end; ++j)
+      warp_photo(top_[j], psi, warped_bands_[j], warped_photo_[j], warped_visible_[j]);
+  });
+  // The uniform sums and the mean band, low-pass, move by psi at each level's scale: a
+  // level-l pixel (x, y) is the finest level's (s x, s y), s = 2^(levels - 1 - l).
+  warped_uniform_.resize(L);
+  warped_average_.resize(L);
+  for (int l = 0; l < L; ++l) {
+    const cv::Size size = average_band_[l].size();
+    const int s = 1 << (L - 1 - l);
+    cv::Mat2f map(size);
+    for (int y = 0; y < size.height; ++y)
+      for (int x = 0; x < size.width; ++x)
+        map(y, x) = psi(std::min(s * y, grid.height - 1), std::min(s * x, grid.width - 1)) / s;
+    renew(warped_average_[l], size);
+    cv::remap(average_band_[l], warped_average_[l], map, cv::noArray(), cv::INTER_LINEAR,
+              cv::BORDER_REPLICATE);
+    if (l == 0) continue;
+    cv::Mat4f U;
+    cv::remap(uniform_image_[l], U, map, cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+    warped_uniform_[l] = planar(l, U);
+  }
 }
 
 cv::Mat1f ExpressionTexture::weight(int photo, int level) const {
   assert(photo >= 0 && photo < photos() && level >= 0 && level < params_.levels);
+  assert(params_.mode == TextureMode::neutral);
   const cv::Size size = average_band_[level].size();
   if (level == 0) {
     // Uniform over the photos that saw each pixel.

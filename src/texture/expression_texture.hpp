@@ -5,6 +5,12 @@
 // is summed over the K photos most similar to the target expression: the weights of eq. 3
 // are then exact for those K and for the uniform term of every photo, and drop only the
 // expression term of the photos whose similarity is smallest.
+//
+// In the expression mode (paper fig. 5) the blend is made in the target expression's frame:
+// each of the K photos is warped there from its frontalized image in one resampling (the
+// smooth TPS from the target to the mean fiducials, then its own alignment to the mean), and
+// its pyramid, L^i and visibility are computed from that warped photo; the precomputed
+// uniform sums, being low-pass, are moved there by the same TPS.
 #pragma once
 
 #include <cstdint>
@@ -20,7 +26,7 @@ namespace persona {
 
 enum class TextureMode {
   neutral,    ///< photos stay on the mean shape; the mesh carries the geometry (puppetry)
-  expression  ///< the blend is also warped to the target fiducials (paper fig. 5)
+  expression  ///< the photos are warped to the target fiducials and blended there (fig. 5)
 };
 
 struct TextureParams {
@@ -29,9 +35,12 @@ struct TextureParams {
   int top_k = 8;                   ///< photos whose expression term is summed per frame
   double smoothing = 0.6;          ///< share of the previous frame's similarities kept
   TextureMode mode = TextureMode::neutral;
-  double tps_lambda = 10;       ///< eq. 1 smoothing of the expression mode's warp
+  double tps_lambda = 10;       ///< eq. 1 smoothing of the expression mode's warps
   int visibility_erode_px = 4;  ///< grid px of each photo's visible rim left out
   int tps_step = 4;             ///< grid px between the warp's exact TPS nodes (bilinear between)
+  /// Expression mode: Gaussian width of the edge of the target's inner-lip polygon, inside
+  /// which the texture is the expression term alone (grid px).
+  double mouth_feather_px = 1.5;
   /// Grid px around the model's face mask where the blend is computed (all of the grid for a
   /// model without a mask); beyond, the texture is the collection's mean. Whatever samples
   /// the texture must stay within this margin (the render's mesh: render.mesh_step).
@@ -49,7 +58,8 @@ std::vector<cv::Point2f> target_fiducials(const std::vector<cv::Point2f>& puppet
 class ExpressionTexture {
  public:
   /// Precomputes the bank of `model`'s photos. Throws std::runtime_error for a model without
-  /// photos and std::invalid_argument for parameters out of range.
+  /// photos (or, in the expression mode, without their frontalized images) and
+  /// std::invalid_argument for parameters out of range.
   ExpressionTexture(const PersonaModel& model, const TextureParams& params);
 
   /// The texture for a target expression given as the 49 fiducials (kFiducialIndices order)
@@ -57,6 +67,12 @@ class ExpressionTexture {
   /// since the last reset(). The result is kept across calls while
   /// referenced: a copy of the Mat header stays valid (later calls write new buffers).
   const cv::Mat3f& synthesize(const std::vector<cv::Point2f>& target49);
+
+  /// Expression mode: where the last texture holds each point of the mean grid (the smooth
+  /// TPS from the mean fiducials to the target's, in grid px), so that a mesh drawn with
+  /// these texture coordinates shows each point's own texture; empty in the neutral mode.
+  /// Kept across calls like the texture.
+  const cv::Mat2f& texture_coordinates() const { return uv_; }
 
   /// Forget the temporal state (the next frame is not smoothed towards the last one).
   void reset() { smoothed_.clear(); }
@@ -67,9 +83,9 @@ class ExpressionTexture {
   const std::vector<int>& contributors() const { return top_; }
   /// The eq. 3 weights of photo i at `level` for the last synthesize(), normalised over the
   /// photos (with K = all photos these are exactly eq. 3's, times visibility); 0 outside
-  /// the region the blend computes (see TextureParams::region_margin_px).
+  /// the region the blend computes (see TextureParams::region_margin_px). Neutral mode only.
   cv::Mat1f weight(int photo, int level) const;
-  int photos() const { return static_cast<int>(bands_.size()); }
+  int photos() const { return static_cast<int>(photo49_.size()); }
 
  private:
   /// A run of region pixels on one row of a level: [x0, x1) on row y.
@@ -84,7 +100,25 @@ class ExpressionTexture {
     std::vector<float> response;
     std::vector<std::int16_t> band;  // channel c of region pixel p at c x pixels + p
   };
-  void blend_level(int level, const std::vector<double>& k);
+  using Term = std::pair<const Band*, float>;  // a photo's band and its coefficient
+  /// Level `level` of the collapse into collapsing_[level]: upsampled_[level] plus the blend
+  /// of the uniform sums U (planar over the region, scaled by cu) and `terms`; `average`
+  /// outside the region and where no photo has any weight.
+  void blend_level(int level, float cu, const float* U, const std::vector<Term>& terms,
+                   const cv::Mat3f& average);
+  /// A 4-channel image of level l over the region's pixels, planar (channel c at c x pixels).
+  std::vector<float> planar(int level, const cv::Mat4f& image) const;
+  /// b = photo's level over the region: R = response^alpha x visibility, the band quantised.
+  void fill_band(int level, const cv::Mat1f& response, const cv::Mat1f& visibility,
+                 const cv::Mat3f& band, Band& b) const;
+  /// Expression mode: photo i warped to the target by `to_mean` (target grid -> mean grid),
+  /// as bands over the region.
+  void warp_photo(int photo, const cv::Mat2f& to_mean, std::vector<Band>& bands,
+                  cv::Mat3f& photo_out, cv::Mat1f& visibility) const;
+  void fill_mouth(const std::vector<cv::Point2f>& target49, const std::vector<double>& k,
+                  cv::Mat3f& texture) const;
+  /// Expression mode: warped_bands_, warped_uniform_ and warped_average_ for a target.
+  void move_to_target(const std::vector<cv::Point2f>& target49);
 
   const PersonaModel& model_;
   TextureParams params_;
@@ -94,6 +128,12 @@ class ExpressionTexture {
   std::vector<std::vector<float>> uniform_;  // [level]: sum over the photos of (R band_c, R),
                                              // planar, the bands exact
   std::vector<cv::Mat3f> average_band_;      // [level]: visibility-weighted mean band
+  // Expression mode: per photo, the map from the mean grid into its frontalized image
+  // (T_i(x + D_i(x))) and its eroded visibility there; per level, the uniform sums as a
+  // 4-channel image over the whole grid.
+  std::vector<cv::Mat2f> to_frontal_;
+  std::vector<cv::Mat1b> frontal_visible_;
+  std::vector<cv::Mat4f> uniform_image_;
   std::vector<cv::Point2f> mean49_;
   std::vector<std::vector<cv::Point2f>> photo49_;  // F^i
   std::vector<double> smoothed_;
@@ -103,7 +143,14 @@ class ExpressionTexture {
                                        // the texture)
   std::vector<cv::Mat3f> upsampled_;   // [level], scratch
   std::vector<float> sum_;             // one run's (num_c, den), planar, scratch
-  cv::Mat3f warped_;
+  // Expression mode scratch: the K photos' warped bands [j][level], and per level the
+  // uniform sums and the mean band moved to the target.
+  std::vector<std::vector<Band>> warped_bands_;
+  std::vector<cv::Mat3f> warped_photo_;
+  std::vector<cv::Mat1f> warped_visible_;
+  std::vector<std::vector<float>> warped_uniform_;
+  std::vector<cv::Mat3f> warped_average_;
+  cv::Mat2f uv_;
 };
 
 }  // namespace persona

@@ -56,6 +56,10 @@ PersonaModel random_model(int photos) {
     cv::randn(flow, 0, 2);
     flow.convertTo(p.flow, CV_16FC2);
     p.angles = {10.f * k, -3.f, 1.5f};
+    p.frontal.create(s);
+    fill(p.frontal);
+    p.frontal_visible.create(s);
+    fill(p.frontal_visible);
     m.photos.push_back(p);
   }
   m.rejected = {{"no face", 3}, {"bad fit", 1}};
@@ -112,6 +116,8 @@ TEST_CASE("model file: the round trip is exact", "[model_file]") {
     CHECK(r.photos[k].fiducials == m.photos[k].fiducials);
     CHECK(same(r.photos[k].flow, m.photos[k].flow));
     CHECK(r.photos[k].angles == m.photos[k].angles);
+    CHECK(same(r.photos[k].frontal, m.photos[k].frontal));
+    CHECK(same(r.photos[k].frontal_visible, m.photos[k].frontal_visible));
   }
   // Writing leaves no temporary file behind.
   for (const auto& e : std::filesystem::directory_iterator(path.parent_path()))

@@ -9,6 +9,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "face/landmarks.hpp"
+#include "math/tps.hpp"
 #include "texture/expression_texture.hpp"
 
 using namespace persona;
@@ -44,17 +45,31 @@ std::vector<cv::Point2f> landmarks(float expression, unsigned seed) {
   return f;
 }
 
-// n photos, photo i with an expression offset growing with i; all visible.
+// A photo of `frontal` with landmarks `fiducials`, aligned as the builder aligns it to
+// the collection's mean landmarks (smooth TPS, no Collection Flow): texture(x) =
+// frontal(T(x)), T the TPS from the mean fiducials to the photo's; all visible.
+AlignedPhoto aligned_photo(const cv::Mat3b& frontal, const std::vector<cv::Point2f>& fiducials,
+                           const std::vector<cv::Point2f>& mean,
+                           double lambda = TextureParams{}.tps_lambda) {
+  AlignedPhoto p;
+  p.frontal = frontal;
+  p.frontal_visible = cv::Mat1b(kGrid, 255);
+  p.fiducials = fiducials;
+  cv::Mat2f(kGrid, cv::Vec2f(0, 0)).convertTo(p.flow, CV_16FC2);
+  const cv::Mat2f to_photo =
+      ThinPlateSpline(fiducials49(mean), fiducials49(fiducials), lambda).map(kGrid);
+  cv::remap(frontal, p.texture, to_photo, cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+  p.visible = cv::Mat1b(kGrid, 255);
+  return p;
+}
+
+// n photos, photo i with an expression offset growing with i.
 PersonaModel collection(int n) {
   PersonaModel m;
   m.mean_fiducials = landmarks(0, 7);
-  for (int i = 0; i < n; ++i) {
-    AlignedPhoto p;
-    p.texture = photo_texture(100 + i);
-    p.visible = cv::Mat1b(kGrid, 255);
-    p.fiducials = landmarks(1.5f * i, 7);  // same directions, growing offsets
-    m.photos.push_back(p);
-  }
+  for (int i = 0; i < n; ++i)  // same directions, growing offsets
+    m.photos.push_back(
+        aligned_photo(photo_texture(100 + i), landmarks(1.5f * i, 7), m.mean_fiducials));
   return m;
 }
 
@@ -160,21 +175,81 @@ TEST_CASE("texture: with a face mask the blend is exact over the mask and its ma
   CHECK(cv::norm(diff, cv::NORM_INF, ~region) > 1);
 }
 
-TEST_CASE("texture: expression mode moves the blend to the target fiducials", "[texture]") {
+TEST_CASE("texture: expression mode moves the photos to the target fiducials", "[texture]") {
   const PersonaModel m = collection(1);
   TextureParams p = exact_params(1);
   p.mode = TextureMode::expression;
   ExpressionTexture tex(m, p);
   // The target is the mean moved 3 px right: the TPS is that translation, the texture
-  // moves with it.
+  // moves with it, and its texture coordinates say so.
   auto target = fiducials49(m.mean_fiducials);
   for (auto& f : target) f.x += 3;
   const cv::Mat3f out = tex.synthesize(target);
   cv::Mat3f photo;
-  m.photos[0].texture.convertTo(photo, CV_32F);
+  m.photos[0].frontal.convertTo(photo, CV_32F);
   const cv::Rect inner(10, 10, kGrid.width - 20, kGrid.height - 20);
   const cv::Mat3f expected = photo(inner - cv::Point(3, 0));
   CHECK(psnr(out(inner), expected) > 45);
+  const cv::Mat2f& uv = tex.texture_coordinates();
+  REQUIRE(uv.size() == kGrid);
+  cv::Mat2f moved(kGrid);
+  for (int y = 0; y < kGrid.height; ++y)
+    for (int x = 0; x < kGrid.width; ++x) moved(y, x) = cv::Vec2f(x + 3.f, float(y));
+  CHECK(cv::norm(uv, moved, cv::NORM_INF) < 1e-3);
+  // The neutral mode's texture stays on the mean grid.
+  ExpressionTexture neutral(m, exact_params(1));
+  neutral.synthesize(target);
+  CHECK(neutral.texture_coordinates().empty());
+}
+
+TEST_CASE(
+    "texture: expression mode warps each photo from its frontalized image, so detail the "
+    "alignment to the mean squeezed is kept",
+    "[texture]") {
+  // The photo's landmarks are the mean's stretched to twice the height (what an opening
+  // mouth does locally): aligned to the mean, its rows are squeezed into half as many grid
+  // rows and lose their fine detail. At the photo's own expression the fig. 5 warp samples
+  // the frontalized photo once, and an affine map is one the smooth TPS reproduces
+  // exactly, so the result is the frontalized photo itself; moving the aligned photo
+  // instead (a blend on the mean, then warped) cannot get the detail back.
+  PersonaModel m;
+  const std::vector<cv::Point2f> open = landmarks(0, 7);
+  const float centre = kGrid.height / 2.f;
+  m.mean_fiducials = open;
+  for (auto& f : m.mean_fiducials) f.y = centre + (f.y - centre) / 2;
+  // Fine horizontal creases, 3 rows apart: a squeeze by 2 aliases them away.
+  cv::Mat3b creased = photo_texture(5);
+  for (int y = 0; y < kGrid.height; y += 3) creased.row(y) -= cv::Scalar::all(50);
+  m.photos.push_back(aligned_photo(creased, open, m.mean_fiducials));
+  TextureParams p = exact_params(1);
+  p.mode = TextureMode::expression;
+  ExpressionTexture tex(m, p);
+  const auto target = fiducials49(open);
+  const cv::Mat3f ours = tex.synthesize(target);
+
+  cv::Mat3f frontal, aligned, moved;
+  m.photos[0].frontal.convertTo(frontal, CV_32F);
+  m.photos[0].texture.convertTo(aligned, CV_32F);
+  cv::remap(aligned, moved,
+            ThinPlateSpline(target, fiducials49(m.mean_fiducials), p.tps_lambda).map(kGrid),
+            cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+  const cv::Rect middle(10, 30, kGrid.width - 20, kGrid.height - 60);  // squeezed, not cut
+  const double warped_once = psnr(ours(middle), frontal(middle)),
+               warped_twice = psnr(moved(middle), frontal(middle));
+  INFO("PSNR against the frontalized photo: fig. 5 warp "
+       << warped_once << " dB, aligned photo moved " << warped_twice << " dB");
+  // Measured: 37.0 dB against 20.0 dB.
+  CHECK(warped_once > 33);
+  CHECK(warped_once > warped_twice + 10);
+}
+
+TEST_CASE("texture: expression mode refuses a model without frontalized photos", "[texture]") {
+  PersonaModel m = collection(2);
+  m.photos[1].frontal.release();  // as read from a format-1 file
+  TextureParams p = exact_params(2);
+  p.mode = TextureMode::expression;
+  CHECK_THROWS_WITH(ExpressionTexture(m, p), Catch::Contains("frontalized photos"));
+  CHECK_NOTHROW(ExpressionTexture(m, exact_params(2)));
 }
 
 TEST_CASE("texture: smoothing the weights damps a flickering target", "[texture]") {

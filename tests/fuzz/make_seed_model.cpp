@@ -36,6 +36,8 @@ int main(int argc, char** argv) {
   p.fiducials = m.mean_fiducials;
   cv::Mat2f(s, cv::Vec2f(0.5f, -0.5f)).convertTo(p.flow, CV_16FC2);
   p.angles = {5.f, -2.f, 1.f};
+  p.frontal = cv::Mat3b(s, cv::Vec3b(80, 110, 150));
+  p.frontal_visible = cv::Mat1b(s, 255);
   m.photos.push_back(p);
   m.rejected = {{"no face", 1}};
   m.params = "[tps]\nlambda = 10.0\n";

@@ -1,6 +1,7 @@
 // The finished puppet video (issue 5) on the samples, measured by persona eval: the Obama
 // model driven by the AOC clip (side-by-side demo, composite figures), and the Obama model
-// built without clip03 re-enacting clip03 against the real frames and baseline 1.
+// built without clip03 re-enacting clip03 against the real frames: against baseline 1, and
+// the expression texture against the neutral one.
 #include <catch2/catch.hpp>
 
 #include <filesystem>
@@ -28,6 +29,24 @@ nlohmann::json read_json(const fs::path& p) {
 
 double figure(const nlohmann::json& j, const std::string& section, const std::string& key) {
   return j.at(section).at(key).get<double>();
+}
+
+// Self-reenactment of clip03 by the Obama model that has not seen it, with extra run
+// arguments; returns persona eval's report.
+nlohmann::json reenact_clip03(const TempDir& dir, const std::string& run_args) {
+  const std::string clip = (kSamples / "obama/clip03.mp4").string();
+  const std::string puppet = (kModels / "obama_without_clip03.persona").string();
+  const std::string env = "XDG_CACHE_HOME=" + dir / "cache" + " ";
+  const auto r = run_command(env + persona_cmd("run -i " + clip + " -o " + dir / "out.mp4" +
+                                               " --puppet " + puppet + " " + run_args));
+  INFO(r.output);
+  REQUIRE(r.exit_code == 0);
+  const auto e = run_command(persona_cmd("eval --driver " + clip + " --output " + dir / "out.mp4" +
+                                         " --reference " + clip + " --puppet " + puppet +
+                                         " --json " + dir / "eval.json"));
+  INFO(e.output);
+  REQUIRE(e.exit_code == 0);
+  return read_json(dir / "eval.json");
 }
 
 }  // namespace
@@ -101,19 +120,7 @@ TEST_CASE(
     "baseline 1",
     "[integration][run_composite]") {
   TempDir dir("self");
-  const std::string clip = (kSamples / "obama/clip03.mp4").string();
-  const std::string puppet = (kModels / "obama_without_clip03.persona").string();
-  const std::string env = "XDG_CACHE_HOME=" + dir / "cache" + " ";
-  const auto r = run_command(
-      env + persona_cmd("run -i " + clip + " -o " + dir / "out.mp4" + " --puppet " + puppet));
-  INFO(r.output);
-  REQUIRE(r.exit_code == 0);
-  const auto e = run_command(persona_cmd("eval --driver " + clip + " --output " + dir / "out.mp4" +
-                                         " --reference " + clip + " --puppet " + puppet +
-                                         " --json " + dir / "eval.json"));
-  INFO(e.output);
-  REQUIRE(e.exit_code == 0);
-  const auto j = read_json(dir / "eval.json");
+  const auto j = reenact_clip03(dir, "");
   const double psnr = figure(j, "self_reenactment", "psnr"),
                ssim = figure(j, "self_reenactment", "ssim"),
                base_psnr = figure(j, "self_reenactment", "baseline_psnr"),
@@ -123,4 +130,23 @@ TEST_CASE(
   CHECK(psnr > base_psnr + 3);
   CHECK(ssim > base_ssim + 0.02);
   CHECK(j.at("self_reenactment").at("frames").get<int>() > 100);
+}
+
+TEST_CASE(
+    "self-reenactment: the expression texture (fig. 5) re-enacts clip03's mouth better than "
+    "the neutral one",
+    "[integration][run_composite]") {
+  TempDir neutral_dir("self_neutral"), expression_dir("self_expression");
+  const auto neutral = reenact_clip03(neutral_dir, "--set texture.mode=neutral");
+  const auto expression = reenact_clip03(expression_dir, "--set texture.mode=expression");
+  const double np = figure(neutral, "self_reenactment", "mouth_psnr"),
+               ns = figure(neutral, "self_reenactment", "mouth_ssim"),
+               ep = figure(expression, "self_reenactment", "mouth_psnr"),
+               es = figure(expression, "self_reenactment", "mouth_ssim");
+  INFO("mouth PSNR " << ep << " vs neutral " << np << " dB, SSIM " << es << " vs " << ns);
+  CHECK(ep > np);
+  CHECK(es > ns);
+  // The rest of the face is no worse for it.
+  CHECK(figure(expression, "self_reenactment", "ssim") >=
+        figure(neutral, "self_reenactment", "ssim"));
 }
