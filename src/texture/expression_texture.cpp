@@ -10,6 +10,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "face/landmarks.hpp"
+#include "geometry/bilinear.hpp"
 #include "math/simd_dispatch.hpp"
 #include "math/tps.hpp"
 
@@ -59,17 +60,53 @@ cv::Mat1b erode_rim(const cv::Mat1b& visible, int erode_px) {
   return eroded;
 }
 
-// The visibility of a photo at each pyramid level: its Gaussian pyramid (0-1), so a band
-// sees the mask at the resolution the band has; its rim eroded first (erode_rim).
-std::vector<cv::Mat1f> visibility_pyramid(const cv::Mat1b& visible, int levels, int erode_px) {
+// A visibility (0-1) at each pyramid level: its Gaussian pyramid, so a band sees the mask
+// at the resolution the band has.
+std::vector<cv::Mat1f> gaussian_levels(cv::Mat1f g, int levels) {
   std::vector<cv::Mat1f> v(levels);
-  cv::Mat1f g;
-  erode_rim(visible, erode_px).convertTo(g, CV_32F, 1.0 / 255);
   for (int l = levels - 1; l >= 0; --l) {
     v[l] = g;
     if (l > 0) cv::pyrDown(g, g);
   }
   return v;
+}
+
+// The visibility pyramid of a photo, its rim eroded first (erode_rim).
+std::vector<cv::Mat1f> visibility_pyramid(const cv::Mat1b& visible, int levels, int erode_px) {
+  cv::Mat1f g;
+  erode_rim(visible, erode_px).convertTo(g, CV_32F, 1.0 / 255);
+  return gaussian_levels(g, levels);
+}
+
+// Photo i seen from the target grid in one resampling: at target pixel y, its frontalized
+// image (BGR) and visibility (the fourth channel, 0 beyond the image) at
+// to_frontal(to_mean(y)), both maps and the image read bilinearly.
+// Photo i seen from the target grid in one resampling: at target pixel y, its frontalized
+// image (BGR) and visibility (the fourth channel, 0-1) at to_frontal(to_mean(y)). The
+// composed map is smooth, so it is composed on a lattice of every other pixel (`to_mean`
+// sampled where cv::resize's linear upsampling reads it, see move_to_target) and upsampled.
+void sample_frontal(const cv::Mat_<cv::Vec4b>& frontal, const cv::Mat2f& to_frontal,
+                    const cv::Mat2f& to_mean_coarse, cv::Size size, cv::Mat3f& photo,
+                    cv::Mat1f& visible) {
+  cv::Mat2f coarse, map;
+  cv::remap(to_frontal, coarse, to_mean_coarse, cv::noArray(), cv::INTER_LINEAR,
+            cv::BORDER_REPLICATE);
+  cv::resize(coarse, map, size, 0, 0, cv::INTER_LINEAR);
+  cv::Mat fixed, fraction;
+  cv::convertMaps(map, cv::noArray(), fixed, fraction, CV_16SC2);
+  cv::Mat_<cv::Vec4b> sampled;
+  cv::remap(frontal, sampled, fixed, fraction, cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+  photo.create(size);
+  visible.create(size);
+  for (int y = 0; y < size.height; ++y) {
+    const cv::Vec4b* in = sampled[y];
+    cv::Vec3f* out = photo[y];
+    float* vis = visible[y];
+    for (int x = 0; x < size.width; ++x) {
+      out[x] = {float(in[x][0]), float(in[x][1]), float(in[x][2])};
+      vis[x] = in[x][3] * (1 / 255.f);
+    }
+  }
 }
 
 // Steps per gray level of the stored bands (a power of two: exact to undo).
@@ -149,8 +186,10 @@ ExpressionTexture::ExpressionTexture(const PersonaModel& model, const TexturePar
   for (const AlignedPhoto& p : model.photos) photo49_.push_back(fiducials49(p.fiducials));
 
   // The region: the mask grown by the margin, every pixel without a mask; its runs per level.
+  // The expression mode's texture coordinates move with the expression, anywhere on the
+  // grid: there the region is all of it.
   cv::Mat1b needed(grid, 255);
-  if (!model.mask.empty()) {
+  if (!model.mask.empty() && !expression) {
     if (model.mask.size() != grid)
       throw std::runtime_error("texture: the model's mask and photos differ in size");
     const int m = params.region_margin_px;
@@ -182,7 +221,7 @@ ExpressionTexture::ExpressionTexture(const PersonaModel& model, const TexturePar
   std::vector<std::vector<cv::Mat1f>> vis(n), responses(n);
   if (expression) {
     to_frontal_.resize(n);
-    frontal_visible_.resize(n);
+    frontal_.resize(n);
   }
   cv::parallel_for_(cv::Range(0, int(n)), [&](const cv::Range& r) {
     for (int i = r.start; i < r.end; ++i) {
@@ -217,7 +256,8 @@ ExpressionTexture::ExpressionTexture(const PersonaModel& model, const TexturePar
       const cv::Mat2f tps =
           ThinPlateSpline(mean49_, photo49_[i], build_lambda).map(grid, params.tps_step);
       cv::remap(tps, to_frontal_[i], flow, cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
-      frontal_visible_[i] = erode_rim(photo.frontal_visible, params.visibility_erode_px);
+      const cv::Mat1b visible = erode_rim(photo.frontal_visible, params.visibility_erode_px);
+      cv::merge(std::vector<cv::Mat>{photo.frontal, visible}, frontal_[i]);
     }
   });
 
@@ -246,17 +286,24 @@ ExpressionTexture::ExpressionTexture(const PersonaModel& model, const TexturePar
     average_band_[l] = avg;
     // Level 0 is the mean band (l^-beta is infinite there: the uniform term alone).
     if (l == 0) continue;
-    cv::Mat4f& U = uniform_image_[l];
-    U.create(size);
-    U.setTo(cv::Scalar::all(0));
+    cv::Mat& U = uniform_image_[l];
+    U.create(size, CV_32FC(kSums));  // continuous
+    std::fill(U.ptr<float>(), U.ptr<float>() + U.total() * kSums, 0.f);
     for (size_t i = 0; i < n; ++i)
       for (int y = 0; y < size.height; ++y) {
         const float* R = responses[i][l][y];
         const cv::Vec3f* band = pyramids[i][l].ptr<cv::Vec3f>(y);
-        cv::Vec4f* u = U[y];
-        for (int x = 0; x < size.width; ++x)
-          u[x] += cv::Vec4f(R[x] * band[x][0], R[x] * band[x][1], R[x] * band[x][2], R[x]);
+        float* u = U.ptr<float>(y);
+        for (int x = 0; x < size.width; ++x, u += kSums) {
+          for (int c = 0; c < 3; ++c) u[c] += R[x] * band[x][c];
+          u[3] += R[x];
+        }
       }
+    for (int y = 0; y < size.height; ++y) {
+      float* u = U.ptr<float>(y);
+      for (int x = 0; x < size.width; ++x, u += kSums)
+        for (int c = 0; c < 3; ++c) u[4 + c] = avg(y, x)[c];
+    }
     if (expression) continue;
     uniform_[l] = planar(l, U);
     U.release();
@@ -264,13 +311,13 @@ ExpressionTexture::ExpressionTexture(const PersonaModel& model, const TexturePar
   scale_.assign(L, 1.0);
 }
 
-std::vector<float> ExpressionTexture::planar(int l, const cv::Mat4f& image) const {
+std::vector<float> ExpressionTexture::planar(int l, const cv::Mat& sums) const {
   const int m = pixels_[l];
-  std::vector<float> out(4 * m);
+  std::vector<float> out(kSums * m);
   int p = 0;
   for (const Run& r : runs_[l])
     for (int x = r.x0; x < r.x1; ++x, ++p)
-      for (int c = 0; c < 4; ++c) out[c * m + p] = image(r.y, x)[c];
+      for (int c = 0; c < kSums; ++c) out[c * m + p] = sums.ptr<float>(r.y)[kSums * x + c];
   return out;
 }
 
@@ -293,23 +340,13 @@ void ExpressionTexture::fill_band(int l, const cv::Mat1f& response, const cv::Ma
   }
 }
 
-void ExpressionTexture::warp_photo(int i, const cv::Mat2f& to_mean, std::vector<Band>& bands,
+void ExpressionTexture::warp_photo(int i, const cv::Mat2f& to_mean_coarse, std::vector<Band>& bands,
                                    cv::Mat3f& photo, cv::Mat1f& visibility) const {
-  // One resampling of the frontalized photo: target grid -> mean grid -> its own image.
-  cv::Mat2f to_frontal;
-  cv::remap(to_frontal_[i], to_frontal, to_mean, cv::noArray(), cv::INTER_LINEAR,
-            cv::BORDER_REPLICATE);
-  cv::Mat3b photo8;
-  cv::remap(model_.photos[i].frontal, photo8, to_frontal, cv::noArray(), cv::INTER_LINEAR,
-            cv::BORDER_REPLICATE);
-  cv::Mat1b visible;
-  cv::remap(frontal_visible_[i], visible, to_frontal, cv::noArray(), cv::INTER_LINEAR,
-            cv::BORDER_CONSTANT, 0);
-  photo8.convertTo(photo, CV_32F);
+  sample_frontal(frontal_[i], to_frontal_[i], to_mean_coarse, to_frontal_[i].size(), photo,
+                 visibility);
   const int L = params_.levels;
   const BlendBank one = make_blend_bank({photo}, L);
-  const std::vector<cv::Mat1f> vis = visibility_pyramid(visible, L, 0);
-  visibility = vis[L - 1];
+  const std::vector<cv::Mat1f> vis = gaussian_levels(visibility, L);
   bands.resize(L);
   for (int l = 1; l < L; ++l) {
     cv::Mat1f response = one.responses[0][l];
@@ -356,7 +393,7 @@ void ExpressionTexture::blend_level(int l, float cu, const float* U, const std::
       const std::int16_t* band = b->band.data() + p;
       add_photo(kj, b->response.data() + p, band, band + m, band + 2 * m, s, w);
     }
-    const cv::Vec3f* a = average[r.y] + r.x0;
+    const float* a = U + 4 * m + p;  // the mean band, planar
     const cv::Vec3f* u = up[r.y] + r.x0;
     cv::Vec3f* o = out[r.y] + r.x0;
     for (int x = 0; x < w; ++x) {
@@ -365,7 +402,7 @@ void ExpressionTexture::blend_level(int l, float cu, const float* U, const std::
         const float inv = 1 / den;
         o[x] = u[x] + cv::Vec3f(s[x] * inv, s[w + x] * inv, s[2 * w + x] * inv);
       } else {
-        o[x] = u[x] + a[x];
+        o[x] = u[x] + cv::Vec3f(a[x], a[m + x], a[2 * m + x]);
       }
     }
     p += w;
@@ -408,8 +445,8 @@ const cv::Mat3f& ExpressionTexture::synthesize(const std::vector<cv::Point2f>& t
   // frames. Coefficients are scaled per level so the largest is 1 (similarities can be
   // 1e-30: keep floats sane).
   const bool expression = params_.mode == TextureMode::expression;
-  const std::vector<cv::Mat3f>& average = expression ? warped_average_ : average_band_;
-  const cv::Mat3f* img = &average[0];
+  const std::vector<cv::Mat3f>& average = average_band_;
+  const cv::Mat3f* img = expression ? &warped_average_ : &average[0];
   std::vector<Term> terms;
   for (int l = 1; l < L; ++l) {
     const double u = params_.weights.tau * std::pow(double(l), -params_.weights.beta);
@@ -425,7 +462,7 @@ const cv::Mat3f& ExpressionTexture::synthesize(const std::vector<cv::Point2f>& t
     img = &collapsing_[l];
   }
   if (!expression) return *img;
-  cv::Mat3f& texture = L > 1 ? collapsing_[L - 1] : warped_average_[0];
+  cv::Mat3f& texture = L > 1 ? collapsing_[L - 1] : warped_average_;
   fill_mouth(target49, k, texture);
   return texture;
 }
@@ -478,32 +515,54 @@ void ExpressionTexture::move_to_target(const std::vector<cv::Point2f>& target49)
   const cv::Mat2f psi =
       ThinPlateSpline(target49, mean49_, params_.tps_lambda).map(grid, params_.tps_step);
   uv_ = ThinPlateSpline(mean49_, target49, params_.tps_lambda).map(grid, params_.tps_step);
+  // psi where cv::resize reads a half-size map to upsample it: full-grid (2i + 0.5, 2j + 0.5).
+  const cv::Size half((grid.width + 1) / 2, (grid.height + 1) / 2);
+  cv::Mat2f psi_half(half);
+  for (int y = 0; y < half.height; ++y)
+    for (int x = 0; x < half.width; ++x)
+      psi_half(y, x) = bilinear(psi, {(x + 0.5f) * grid.width / half.width - 0.5f,
+                                      (y + 0.5f) * grid.height / half.height - 0.5f});
   const int K = static_cast<int>(top_.size());
   warped_bands_.resize(K);
   warped_photo_.resize(K);
   warped_visible_.resize(K);
   cv::parallel_for_(cv::Range(0, K), [&](const cv::Range& r) {
     for (int j = r.start; j < r.end; ++j)
-      warp_photo(top_[j], psi, warped_bands_[j], warped_photo_[j], warped_visible_[j]);
+      warp_photo(top_[j], psi_half, warped_bands_[j], warped_photo_[j], warped_visible_[j]);
   });
-  // The uniform sums and the mean band, low-pass, move by psi at each level's scale: a
-  // level-l pixel (x, y) is the finest level's (s x, s y), s = 2^(levels - 1 - l).
+  // The uniform sums, low-pass, move by psi at each level's scale: a level-l pixel (x, y)
+  // is the finest level's (s x, s y), s = 2^(levels - 1 - l). Only the region's pixels are
+  // moved, straight into the planar layout the blend reads; beyond the region, which
+  // nothing samples, the mean band stays where it is, but at level 0 it is the uniform
+  // term itself and moves too.
+  const auto at_level = [&](int s, int y, int x) {
+    return psi(std::min(s * y, grid.height - 1), std::min(s * x, grid.width - 1)) / s;
+  };
+  const cv::Size coarsest = average_band_[0].size();
+  cv::Mat2f map(coarsest);
+  for (int y = 0; y < coarsest.height; ++y)
+    for (int x = 0; x < coarsest.width; ++x) map(y, x) = at_level(1 << (L - 1), y, x);
+  renew(warped_average_, coarsest);
+  cv::remap(average_band_[0], warped_average_, map, cv::noArray(), cv::INTER_LINEAR,
+            cv::BORDER_REPLICATE);
+  struct Sums {
+    float v[kSums];
+  };
   warped_uniform_.resize(L);
-  warped_average_.resize(L);
-  for (int l = 0; l < L; ++l) {
-    const cv::Size size = average_band_[l].size();
+  for (int l = 1; l < L; ++l) {
+    const cv::Mat& U = uniform_image_[l];
+    const auto* sums = reinterpret_cast<const Sums*>(U.ptr<float>(0));
+    const int stride = static_cast<int>(U.step / sizeof(Sums)), m = pixels_[l];
     const int s = 1 << (L - 1 - l);
-    cv::Mat2f map(size);
-    for (int y = 0; y < size.height; ++y)
-      for (int x = 0; x < size.width; ++x)
-        map(y, x) = psi(std::min(s * y, grid.height - 1), std::min(s * x, grid.width - 1)) / s;
-    renew(warped_average_[l], size);
-    cv::remap(average_band_[l], warped_average_[l], map, cv::noArray(), cv::INTER_LINEAR,
-              cv::BORDER_REPLICATE);
-    if (l == 0) continue;
-    cv::Mat4f U;
-    cv::remap(uniform_image_[l], U, map, cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
-    warped_uniform_[l] = planar(l, U);
+    std::vector<float>& out = warped_uniform_[l];
+    out.resize(kSums * m);
+    int p = 0;
+    for (const Run& r : runs_[l])
+      for (int x = r.x0; x < r.x1; ++x, ++p) {
+        const cv::Vec2f q = at_level(s, r.y, x);
+        const Sums v = bilinear_packed(sums, bilinear_tap(U.size(), stride, {q[0], q[1]}));
+        for (int c = 0; c < kSums; ++c) out[c * m + p] = v.v[c];
+      }
   }
 }
 

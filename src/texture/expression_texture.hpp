@@ -101,23 +101,31 @@ class ExpressionTexture {
     std::vector<std::int16_t> band;  // channel c of region pixel p at c x pixels + p
   };
   using Term = std::pair<const Band*, float>;  // a photo's band and its coefficient
+  /// Per pixel of a level, the sums over the whole collection: (R band_c, R) of the uniform
+  /// term, then the visibility-weighted mean band (c = 0-2), for where no photo has weight.
+  static constexpr int kSums = 7;
   /// Level `level` of the collapse into collapsing_[level]: upsampled_[level] plus the blend
-  /// of the uniform sums U (planar over the region, scaled by cu) and `terms`; `average`
-  /// outside the region and where no photo has any weight.
+  /// of the sums U (kSums planes over the region, the uniform ones scaled by cu) and
+  /// `terms`; `average` outside the region.
   void blend_level(int level, float cu, const float* U, const std::vector<Term>& terms,
                    const cv::Mat3f& average);
-  /// A 4-channel image of level l over the region's pixels, planar (channel c at c x pixels).
-  std::vector<float> planar(int level, const cv::Mat4f& image) const;
+  /// A kSums-channel image of level l over the region's pixels, planar (channel c at c x
+  /// pixels).
+  std::vector<float> planar(int level, const cv::Mat& sums) const;
   /// b = photo's level over the region: R = response^alpha x visibility, the band quantised.
   void fill_band(int level, const cv::Mat1f& response, const cv::Mat1f& visibility,
                  const cv::Mat3f& band, Band& b) const;
-  /// Expression mode: photo i warped to the target by `to_mean` (target grid -> mean grid),
-  /// as bands over the region.
-  void warp_photo(int photo, const cv::Mat2f& to_mean, std::vector<Band>& bands,
+  /// Expression mode: photo i warped to the target by `to_mean_coarse` (target grid -> mean
+  /// grid, at half size, see move_to_target), as bands over the region, and as an image
+  /// with its visibility.
+  void warp_photo(int photo, const cv::Mat2f& to_mean_coarse, std::vector<Band>& bands,
                   cv::Mat3f& photo_out, cv::Mat1f& visibility) const;
+  /// Expression mode: the target's inner-lip polygon of `texture` from the K warped photos
+  /// alone, weighted by their similarities k.
   void fill_mouth(const std::vector<cv::Point2f>& target49, const std::vector<double>& k,
                   cv::Mat3f& texture) const;
-  /// Expression mode: warped_bands_, warped_uniform_ and warped_average_ for a target.
+  /// Expression mode: warped_bands_, warped_photo_, warped_visible_, warped_uniform_,
+  /// warped_average_ and uv_ for a target.
   void move_to_target(const std::vector<cv::Point2f>& target49);
 
   const PersonaModel& model_;
@@ -125,15 +133,15 @@ class ExpressionTexture {
   std::vector<std::vector<Run>> runs_;       // [level]: the pixels the blend computes
   std::vector<int> pixels_;                  // [level]: how many
   std::vector<std::vector<Band>> bands_;     // [photo][level], level 0 unused
-  std::vector<std::vector<float>> uniform_;  // [level]: sum over the photos of (R band_c, R),
-                                             // planar, the bands exact
+  std::vector<std::vector<float>> uniform_;  // [level]: the kSums sums, planar, the bands
+                                             // exact
   std::vector<cv::Mat3f> average_band_;      // [level]: visibility-weighted mean band
   // Expression mode: per photo, the map from the mean grid into its frontalized image
-  // (T_i(x + D_i(x))) and its eroded visibility there; per level, the uniform sums as a
-  // 4-channel image over the whole grid.
+  // (T_i(x + D_i(x))) and that image with its eroded visibility as a fourth channel; per
+  // level, the kSums sums as an image over the whole grid.
   std::vector<cv::Mat2f> to_frontal_;
-  std::vector<cv::Mat1b> frontal_visible_;
-  std::vector<cv::Mat4f> uniform_image_;
+  std::vector<cv::Mat_<cv::Vec4b>> frontal_;
+  std::vector<cv::Mat> uniform_image_;
   std::vector<cv::Point2f> mean49_;
   std::vector<std::vector<cv::Point2f>> photo49_;  // F^i
   std::vector<double> smoothed_;
@@ -143,13 +151,13 @@ class ExpressionTexture {
                                        // the texture)
   std::vector<cv::Mat3f> upsampled_;   // [level], scratch
   std::vector<float> sum_;             // one run's (num_c, den), planar, scratch
-  // Expression mode scratch: the K photos' warped bands [j][level], and per level the
-  // uniform sums and the mean band moved to the target.
+  // Expression mode scratch: the K photos' warped bands [j][level], per level the uniform
+  // sums moved to the target, and the coarsest mean band moved there.
   std::vector<std::vector<Band>> warped_bands_;
   std::vector<cv::Mat3f> warped_photo_;
   std::vector<cv::Mat1f> warped_visible_;
   std::vector<std::vector<float>> warped_uniform_;
-  std::vector<cv::Mat3f> warped_average_;
+  cv::Mat3f warped_average_;
   cv::Mat2f uv_;
 };
 

@@ -28,15 +28,19 @@ void check_photos(const std::vector<cv::Mat>& photos) {
 // Detail confidence of a band: mean |value| over the channels, smoothed over ~3 px so a
 // band's zero crossings (where |L| = 0 inside a detailed region) do not switch photos off.
 cv::Mat1f response(const cv::Mat& band) {
-  cv::Mat a = cv::abs(band);
-  cv::Mat1f r;
-  if (band.channels() == 1) {
-    r = a;
-  } else {
-    cv::Mat flat = a.reshape(1, a.rows * a.cols);
-    cv::Mat1f mean;
-    cv::reduce(flat, mean, 1, cv::REDUCE_AVG, CV_32F);
-    r = mean.reshape(1, band.rows);
+  cv::Mat1f r(band.size());
+  const int c = band.channels();
+  for (int y = 0; y < band.rows; ++y) {
+    const float* b = band.ptr<float>(y);
+    float* o = r[y];
+    if (c == 1)
+      for (int x = 0; x < band.cols; ++x) o[x] = std::abs(b[x]);
+    else
+      for (int x = 0; x < band.cols; ++x) {
+        float sum = 0;
+        for (int k = 0; k < c; ++k) sum += std::abs(b[c * x + k]);
+        o[x] = sum / c;
+      }
   }
   cv::Mat1f out;
   cv::GaussianBlur(r, out, {5, 5}, 1.0, 1.0, cv::BORDER_REPLICATE);
