@@ -122,7 +122,7 @@ nlohmann::json model_header(const PersonaModel& m) {
   nlohmann::json rejected = nlohmann::json::object();
   int rejected_total = 0;
   for (const auto& [reason, count] : m.rejected) rejected[reason] = count, rejected_total += count;
-  return {{"format_version", PersonaModel::kFormatVersion},
+  return {{"format_version", m.format_version},
           {"grid", {m.grid.width, m.grid.height}},
           {"px_per_cm", m.grid.px_per_cm},
           {"origin", {m.grid.origin_u, m.grid.origin_v}},
@@ -172,7 +172,9 @@ void write_model(const PersonaModel& m, const std::filesystem::path& path) {
     throw std::runtime_error(path.string() + ": compression failed");
   packed.resize(packed_size);
 
-  const std::string header = model_header(m).dump();
+  nlohmann::json h = model_header(m);
+  h["format_version"] = PersonaModel::kFormatVersion;
+  const std::string header = h.dump();
   std::string file(kMagic, sizeof kMagic);
   append_raw(file, PersonaModel::kFormatVersion);
   append_raw(file, static_cast<std::uint32_t>(header.size()));
@@ -256,6 +258,7 @@ PersonaModel read_model(const std::filesystem::path& path) {
     throw std::runtime_error(name + ": corrupt model (payload does not decompress)");
 
   PersonaModel m;
+  m.format_version = version;
   int rank = 0, photos = 0;
   try {
     const auto grid = header.at("grid");

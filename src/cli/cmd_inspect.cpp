@@ -145,8 +145,10 @@ void run_inspect(const InspectOptions& o) {
   if (o.json) {
     std::printf("%s\n", header.dump(2).c_str());
   } else {
-    std::printf("%s: persona model, format %u\n", o.model.string().c_str(),
-                PersonaModel::kFormatVersion);
+    std::printf("%s: persona model, format %u%s\n", o.model.string().c_str(), m.format_version,
+                m.format_version < 2 ? " (no frontalized photos: rebuild it for "
+                                       "texture.mode = \"expression\")"
+                                     : "");
     std::printf("  grid %dx%d at %.1f px/cm\n", m.grid.width, m.grid.height, m.grid.px_per_cm);
     std::printf("  %zu photos in the texture bank, %d rejected\n", m.photos.size(),
                 header["rejected"].get<int>());

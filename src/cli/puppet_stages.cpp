@@ -46,6 +46,7 @@ std::unique_ptr<PuppetModels> load_puppet_models(const std::filesystem::path& pu
   if (puppet.empty())
     throw std::runtime_error("this mode needs the puppet's model: --puppet MODEL");
   auto m = std::make_unique<PuppetModels>();
+  m->puppet_path = puppet;
   const io::StatusFn status = [](const std::string& line) {
     std::fprintf(stderr, "persona run: %s\n", line.c_str());
   };
@@ -110,6 +111,7 @@ std::vector<std::unique_ptr<Stage>> calibrating_stages(const std::string& mode,
     // The puppet's pixels are shared, not copied (cv::Mat).
     auto models = std::make_shared<PuppetModels>();
     models->puppet = m.puppet;
+    models->puppet_path = m.puppet_path;
     models->driver = io::build_driver_model(photos, cfg, m.input + ": " + what, &cancel);
     if (models->driver.grid.size() != models->puppet.grid.size())
       throw std::runtime_error("the driver and puppet models are on different canonical grids");
@@ -160,8 +162,12 @@ std::vector<std::unique_ptr<Stage>> puppet_stages(const std::string& mode, const
     });
   } else {
     made.run([&] {
-      stages[4] =
-          std::make_unique<TextureStage>(m.puppet, m.driver, TextureParams::from_config(cfg));
+      try {
+        stages[4] =
+            std::make_unique<TextureStage>(m.puppet, m.driver, TextureParams::from_config(cfg));
+      } catch (const std::runtime_error& e) {  // the model's fault: name its file
+        throw std::runtime_error(m.puppet_path.string() + ": " + e.what());
+      }
     });
     made.run([&] {
       stages[5] =

@@ -16,6 +16,7 @@ namespace persona::cli {
 /// The models a puppet run holds for its stages' lifetime.
 struct PuppetModels {
   PersonaModel puppet;
+  std::filesystem::path puppet_path;  ///< for messages
   PersonaModel driver;
   /// No driver model yet (a camera or a pipe without --driver-model): it is built from the
   /// input's first seconds (filters/calibrate.hpp) and written to `driver_cache` (unless

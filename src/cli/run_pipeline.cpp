@@ -78,8 +78,7 @@ struct Source {
   std::string url;
   double timeout_s;  // run.input_timeout_s
 
-  Source(const std::string& url, const Config& cfg, const RunOptions& o,
-         std::function<bool()> stop)
+  Source(const std::string& url, const Config& cfg, const RunOptions& o, std::function<bool()> stop)
       : url(url), timeout_s(cfg.real("run.input_timeout_s", 0, 86400)) {
     if (is_v4l2_device(url)) {
       camera = std::make_unique<io::V4l2Capture>(url, capture_request(cfg, o));

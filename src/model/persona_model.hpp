@@ -38,6 +38,8 @@ using RejectionCounts = std::map<std::string, int>;
 struct PersonaModel {
   /// Bumped on every incompatible change of the file layout (io/model_file).
   static constexpr std::uint32_t kFormatVersion = 2;
+  /// The format of the file it was read from (io::write_model writes kFormatVersion).
+  std::uint32_t format_version = kFormatVersion;
 
   CanonicalGrid grid;
   cv::Mat1b mask;                           ///< face region on the grid (the template's)

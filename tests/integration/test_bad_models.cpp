@@ -2,8 +2,13 @@
 // the file or the key (the reader itself: tests/core/test_model_file.cpp, test_config.cpp).
 #include <catch2/catch.hpp>
 
+#include <cstdint>
+#include <cstring>
 #include <fstream>
 #include <iterator>
+
+#include <zlib.h>
+#include <opencv2/core.hpp>
 
 #include "tests/support/command.hpp"
 
@@ -25,6 +30,70 @@ void refused(const fs::path& dir, const std::string& args, const std::string& me
   CHECK(r.exit_code == 1);
   CHECK_THAT(r.output, Contains(message));
   CHECK_FALSE(fs::exists(out));
+}
+
+template <class T>
+T read_at(const std::string& s, size_t at) {
+  T v;
+  std::memcpy(&v, s.data() + at, sizeof v);
+  return v;
+}
+
+template <class T>
+void append(std::string& s, T v) {
+  s.append(reinterpret_cast<const char*>(&v), sizeof v);
+}
+
+// The same model as format 1 wrote it: the payload without each photo's frontalized image
+// and visibility (the two arrays after its angles), framed and checksummed again (layout:
+// io/model_file.hpp).
+std::string as_format_1(const std::string& file) {
+  const auto header = read_at<std::uint32_t>(file, 12);
+  size_t at = 16 + header;
+  const auto raw_size = read_at<std::uint64_t>(file, at);
+  const auto packed_size = read_at<std::uint64_t>(file, at + 8);
+  std::string raw(raw_size, '\0');
+  uLongf got = raw_size;
+  REQUIRE(uncompress(reinterpret_cast<Bytef*>(raw.data()), &got,
+                     reinterpret_cast<const Bytef*>(file.data() + at + 16), packed_size) == Z_OK);
+  size_t p = 0;
+  std::string v1;
+  const auto copy = [&](size_t n) { v1.append(raw, p, n), p += n; };
+  const auto mat_size = [&](size_t q) {
+    const int type = read_at<std::int32_t>(raw, q), rows = read_at<std::int32_t>(raw, q + 4),
+              cols = read_at<std::int32_t>(raw, q + 8);
+    return 12 + size_t(rows) * size_t(cols) * CV_ELEM_SIZE(type);
+  };
+  const auto points = [&] { return 4 + 8 * size_t(read_at<std::uint32_t>(raw, p)); };
+  for (int k = 0; k < 3; ++k) copy(mat_size(p));  // mask, mean depth, albedo
+  copy(points());
+  for (int k = 0; k < 5; ++k) copy(mat_size(p));  // appearance basis, 4 averages
+  const auto photos = read_at<std::uint32_t>(raw, p);
+  copy(4);
+  for (std::uint32_t i = 0; i < photos; ++i) {
+    copy(8 + read_at<std::uint64_t>(raw, p));  // source
+    copy(mat_size(p));                         // texture
+    copy(mat_size(p));                         // visible
+    copy(points());
+    copy(mat_size(p));  // flow
+    copy(12);           // angles
+    p += mat_size(p);   // frontal
+    p += mat_size(p);   // frontal_visible
+  }
+  REQUIRE(p == raw.size());
+  uLongf packed_v1 = compressBound(v1.size());
+  std::string packed(packed_v1, '\0');
+  REQUIRE(compress(reinterpret_cast<Bytef*>(packed.data()), &packed_v1,
+                   reinterpret_cast<const Bytef*>(v1.data()), v1.size()) == Z_OK);
+  packed.resize(packed_v1);
+  std::string out = file.substr(0, 16 + header);
+  out[8] = 1;  // the format version
+  append<std::uint64_t>(out, v1.size());
+  append<std::uint64_t>(out, packed.size());
+  out += packed;
+  append(out, static_cast<std::uint32_t>(
+                  crc32(0, reinterpret_cast<const Bytef*>(out.data()), out.size())));
+  return out;
 }
 
 }  // namespace
@@ -74,4 +143,27 @@ TEST_CASE("bad output: a model is never renamed over a device", "[integration][b
   CHECK(r.exit_code == 1);
   CHECK_THAT(r.output, Contains("/dev/null: not a regular file; cannot write here"));
   CHECK(fs::is_character_file("/dev/null"));
+}
+
+TEST_CASE(
+    "old models: a format-1 puppet runs with the neutral texture and is refused by name for "
+    "the expression texture",
+    "[integration][bad_models]") {
+  TempDir dir("old_models");
+  std::ifstream f(kModels / "obama.persona", std::ios::binary);
+  const std::string good((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+  const std::string old = dir / "format1.persona";
+  std::ofstream(old, std::ios::binary) << as_format_1(good);
+  const std::string args =
+      "--puppet '" + old + "' --driver-model '" + (kModels / "aoc.persona").string() + "' ";
+  const std::string out = dir / "out.mp4";
+  const CommandResult ok =
+      run_command(persona_cmd("run -i '" + kClip + "' -o '" + out + "' " + args));
+  INFO(ok.output);
+  CHECK(ok.exit_code == 0);
+  CHECK(fs::exists(out));
+  fs::remove(out);
+  refused(
+      dir.path, args + "--set texture.mode=expression",
+      "persona: " + old + ": texture: the expression mode needs the model's frontalized photos");
 }
