@@ -117,39 +117,29 @@ TEST_CASE(
 
 TEST_CASE(
     "self-reenactment: the Obama model without clip03 re-enacts clip03 better than "
-    "baseline 1",
-    "[integration][run_composite]") {
-  TempDir dir("self");
-  const auto j = reenact_clip03(dir, "");
-  const double psnr = figure(j, "self_reenactment", "psnr"),
-               ssim = figure(j, "self_reenactment", "ssim"),
-               base_psnr = figure(j, "self_reenactment", "baseline_psnr"),
-               base_ssim = figure(j, "self_reenactment", "baseline_ssim");
-  INFO("PSNR " << psnr << " vs baseline " << base_psnr << ", SSIM " << ssim << " vs " << base_ssim);
-  // Measured: 20.6 dB against 15.0 dB, SSIM 0.742 against 0.695.
-  CHECK(psnr > base_psnr + 3);
-  CHECK(ssim > base_ssim + 0.02);
-  CHECK(j.at("self_reenactment").at("frames").get<int>() > 100);
-}
-
-TEST_CASE(
-    "self-reenactment: the expression texture (fig. 5) re-enacts clip03's mouth better than "
-    "the neutral one",
+    "baseline 1, and its mouth better with the expression texture (fig. 5) than the neutral",
     "[integration][run_composite]") {
   TempDir neutral_dir("self_neutral"), expression_dir("self_expression");
-  const auto neutral = reenact_clip03(neutral_dir, "--set texture.mode=neutral");
+  const auto neutral = reenact_clip03(neutral_dir, "");  // the default texture
   const auto expression = reenact_clip03(expression_dir, "--set texture.mode=expression");
-  const double np = figure(neutral, "self_reenactment", "mouth_psnr"),
-               ns = figure(neutral, "self_reenactment", "mouth_ssim"),
-               ep = figure(expression, "self_reenactment", "mouth_psnr"),
-               es = figure(expression, "self_reenactment", "mouth_ssim");
-  INFO("mouth PSNR " << ep << " vs neutral " << np << " dB, SSIM " << es << " vs " << ns);
+  const auto at = [](const nlohmann::json& j, const char* key) {
+    return figure(j, "self_reenactment", key);
+  };
+  INFO("PSNR " << at(neutral, "psnr") << " vs baseline " << at(neutral, "baseline_psnr")
+               << ", SSIM " << at(neutral, "ssim") << " vs " << at(neutral, "baseline_ssim"));
+  // Measured: 20.7 dB against 14.9 dB, SSIM 0.742 against 0.686.
+  CHECK(at(neutral, "psnr") > at(neutral, "baseline_psnr") + 3);
+  CHECK(at(neutral, "ssim") > at(neutral, "baseline_ssim") + 0.02);
+  CHECK(neutral.at("self_reenactment").at("frames").get<int>() > 100);
+
+  INFO("mouth PSNR " << at(expression, "mouth_psnr") << " vs neutral " << at(neutral, "mouth_psnr")
+                     << " dB, SSIM " << at(expression, "mouth_ssim") << " vs "
+                     << at(neutral, "mouth_ssim"));
   // Measured: 23.72 against 23.71 dB, SSIM 0.7535 against 0.7499; run to run the figures
   // move by about 0.002 dB. Held out the same way, clip05 gives 20.84 against 20.54 dB
   // (SSIM 0.660 against 0.651) and clip12 20.93 against 20.87 (0.629 against 0.627).
-  CHECK(ep > np);
-  CHECK(es > ns);
+  CHECK(at(expression, "mouth_psnr") > at(neutral, "mouth_psnr"));
+  CHECK(at(expression, "mouth_ssim") > at(neutral, "mouth_ssim"));
   // The rest of the face is no worse for it.
-  CHECK(figure(expression, "self_reenactment", "ssim") >=
-        figure(neutral, "self_reenactment", "ssim"));
+  CHECK(at(expression, "ssim") >= at(neutral, "ssim"));
 }
