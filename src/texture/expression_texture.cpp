@@ -178,7 +178,7 @@ ExpressionTexture::ExpressionTexture(const PersonaModel& model, const TexturePar
             "of format 1 lack; rebuild the model with this persona");
   // The builder's TPS smoothing, which the photos' alignment maps must repeat.
   const double build_lambda =
-      model.params.empty()
+      !expression || model.params.empty()
           ? params.tps_lambda
           : Config::from_string(model.params, "the model's parameters").real("tps.lambda", 0, 1e9);
   const int L = params.levels;
@@ -188,10 +188,10 @@ ExpressionTexture::ExpressionTexture(const PersonaModel& model, const TexturePar
   // The region: the mask grown by the margin, every pixel without a mask; its runs per level.
   // The expression mode's texture coordinates move with the expression, anywhere on the
   // grid: there the region is all of it.
+  if (!model.mask.empty() && model.mask.size() != grid)
+    throw std::runtime_error("texture: the model's mask and photos differ in size");
   cv::Mat1b needed(grid, 255);
   if (!model.mask.empty() && !expression) {
-    if (model.mask.size() != grid)
-      throw std::runtime_error("texture: the model's mask and photos differ in size");
     const int m = params.region_margin_px;
     cv::dilate(model.mask, needed,
                cv::getStructuringElement(cv::MORPH_RECT, {2 * m + 1, 2 * m + 1}), {-1, -1}, 1,
