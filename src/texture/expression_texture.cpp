@@ -215,90 +215,116 @@ ExpressionTexture::ExpressionTexture(const PersonaModel& model, const TexturePar
     for (const Run& r : runs_[l]) pixels_[l] += r.x1 - r.x0;
 
   // Per photo: its pyramid, R = L^alpha x visibility and (neutral mode) its bands over the
-  // region; in the expression mode its alignment map into the frontalized image.
+  // region; in the expression mode its alignment map into the frontalized image. A batch
+  // of photos at a time, its pyramids added to the collection's sums (below) in photo order
+  // and then dropped: the sums are the same whatever the threads, and the bank's start-up
+  // memory does not grow with the collection.
   if (!expression) bands_.resize(n);
-  std::vector<std::vector<cv::Mat>> pyramids(n);
-  std::vector<std::vector<cv::Mat1f>> vis(n), responses(n);
   if (expression) {
     to_frontal_.resize(n);
     frontal_.resize(n);
   }
-  cv::parallel_for_(cv::Range(0, int(n)), [&](const cv::Range& r) {
-    for (int i = r.start; i < r.end; ++i) {
-      const AlignedPhoto& photo = model.photos[i];
-      cv::Mat3f texture;
-      photo.texture.convertTo(texture, CV_32F);
-      // One bank per photo: its pyramid and detail responses (texture/pyramid).
-      const BlendBank one = make_blend_bank({texture}, L);
-      pyramids[i] = one.pyramids[0];
-      vis[i] = visibility_pyramid(photo.visible, L, params.visibility_erode_px);
-      responses[i].resize(L);
-      for (int l = 1; l < L; ++l) {
-        if (params.weights.alpha == 1)
-          responses[i][l] = one.responses[0][l].mul(vis[i][l]);
-        else {
-          cv::Mat1f a;
-          cv::pow(one.responses[0][l], params.weights.alpha, a);
-          responses[i][l] = a.mul(vis[i][l]);
+  std::vector<cv::Size> sizes(L);
+  sizes[L - 1] = grid;
+  for (int l = L - 1; l > 0; --l)
+    sizes[l - 1] = {(sizes[l].width + 1) / 2, (sizes[l].height + 1) / 2};
+  // Per level: the visibility, its weighted bands and the plain bands summed over the
+  // photos, and the uniform term's (R band_c, R) with the mean band (kSums channels).
+  std::vector<cv::Mat1f> vsum(L);
+  std::vector<cv::Mat3f> band_sum(L), plain(L);
+  uniform_image_.resize(L);
+  for (int l = 0; l < L; ++l) {
+    vsum[l] = cv::Mat1f(sizes[l], 0.f);
+    band_sum[l] = cv::Mat3f(sizes[l], cv::Vec3f(0, 0, 0));
+    plain[l] = cv::Mat3f(sizes[l], cv::Vec3f(0, 0, 0));
+    if (l == 0) continue;
+    cv::Mat& U = uniform_image_[l];
+    U.create(sizes[l], CV_32FC(kSums));  // continuous
+    std::fill(U.ptr<float>(), U.ptr<float>() + U.total() * kSums, 0.f);
+  }
+  constexpr int kBatch = 16;
+  for (int b0 = 0; b0 < int(n); b0 += kBatch) {
+    const int b1 = std::min(int(n), b0 + kBatch);
+    std::vector<std::vector<cv::Mat>> pyramids(b1 - b0);
+    std::vector<std::vector<cv::Mat1f>> vis(b1 - b0), responses(b1 - b0);
+    cv::parallel_for_(cv::Range(b0, b1), [&](const cv::Range& r) {
+      for (int i = r.start; i < r.end; ++i) {
+        const AlignedPhoto& photo = model.photos[i];
+        auto& pyramid = pyramids[i - b0];
+        auto& visibility = vis[i - b0];
+        auto& response = responses[i - b0];
+        cv::Mat3f texture;
+        photo.texture.convertTo(texture, CV_32F);
+        // One bank per photo: its pyramid and detail responses (texture/pyramid).
+        const BlendBank one = make_blend_bank({texture}, L);
+        pyramid = one.pyramids[0];
+        visibility = visibility_pyramid(photo.visible, L, params.visibility_erode_px);
+        response.resize(L);
+        for (int l = 1; l < L; ++l) {
+          if (params.weights.alpha == 1)
+            response[l] = one.responses[0][l].mul(visibility[l]);
+          else {
+            cv::Mat1f a;
+            cv::pow(one.responses[0][l], params.weights.alpha, a);
+            response[l] = a.mul(visibility[l]);
+          }
+        }
+        if (!expression) {
+          bands_[i].resize(L);
+          for (int l = 1; l < L; ++l)
+            fill_band(l, response[l], cv::Mat1f(), pyramid[l], bands_[i][l]);
+          continue;
+        }
+        // T_i(x + D_i(x)): the builder's alignment of this photo, as one map (build_model).
+        cv::Mat2f flow;
+        photo.flow.convertTo(flow, CV_32F);
+        for (int y = 0; y < flow.rows; ++y)
+          for (int x = 0; x < flow.cols; ++x) flow(y, x) += cv::Vec2f(float(x), float(y));
+        const cv::Mat2f tps =
+            ThinPlateSpline(mean49_, photo49_[i], build_lambda).map(grid, params.tps_step);
+        cv::remap(tps, to_frontal_[i], flow, cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+        const cv::Mat1b visible = erode_rim(photo.frontal_visible, params.visibility_erode_px);
+        cv::merge(std::vector<cv::Mat>{photo.frontal, visible}, frontal_[i]);
+      }
+    });
+    for (int j = 0; j < b1 - b0; ++j)
+      for (int l = 0; l < L; ++l) {
+        cv::Mat3f v3;
+        cv::merge(std::vector<cv::Mat>(3, vis[j][l]), v3);
+        band_sum[l] += v3.mul(pyramids[j][l]);
+        plain[l] += pyramids[j][l];
+        vsum[l] += vis[j][l];
+        if (l == 0) continue;
+        cv::Mat& U = uniform_image_[l];
+        for (int y = 0; y < sizes[l].height; ++y) {
+          const float* R = responses[j][l][y];
+          const cv::Vec3f* band = pyramids[j][l].ptr<cv::Vec3f>(y);
+          float* u = U.ptr<float>(y);
+          for (int x = 0; x < sizes[l].width; ++x, u += kSums) {
+            for (int c = 0; c < 3; ++c) u[c] += R[x] * band[x][c];
+            u[3] += R[x];
+          }
         }
       }
-      if (!expression) {
-        bands_[i].resize(L);
-        for (int l = 1; l < L; ++l)
-          fill_band(l, responses[i][l], cv::Mat1f(), pyramids[i][l], bands_[i][l]);
-        continue;
-      }
-      // T_i(x + D_i(x)): the builder's alignment of this photo, as one map (build_model).
-      cv::Mat2f flow;
-      photo.flow.convertTo(flow, CV_32F);
-      for (int y = 0; y < flow.rows; ++y)
-        for (int x = 0; x < flow.cols; ++x) flow(y, x) += cv::Vec2f(float(x), float(y));
-      const cv::Mat2f tps =
-          ThinPlateSpline(mean49_, photo49_[i], build_lambda).map(grid, params.tps_step);
-      cv::remap(tps, to_frontal_[i], flow, cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
-      const cv::Mat1b visible = erode_rim(photo.frontal_visible, params.visibility_erode_px);
-      cv::merge(std::vector<cv::Mat>{photo.frontal, visible}, frontal_[i]);
-    }
-  });
+  }
 
-  // Sums over the collection: the uniform term of every level, the level-0 average and the
-  // visibility-weighted mean band (used where no photo has any weight).
+  // The level-0 average and the visibility-weighted mean band (used where no photo has any
+  // weight).
   uniform_.resize(L);
-  uniform_image_.resize(L);
   average_band_.resize(L);
   collapsing_.resize(L);
   upsampled_.resize(L);
   for (int l = 0; l < L; ++l) {
-    const cv::Size size = pyramids[0][l].size();
-    cv::Mat1f vsum(size, 0.f);
-    cv::Mat3f band_sum(size, cv::Vec3f(0, 0, 0)), plain(size, cv::Vec3f(0, 0, 0));
-    for (size_t i = 0; i < n; ++i) {
-      cv::Mat3f v3;
-      cv::merge(std::vector<cv::Mat>(3, vis[i][l]), v3);
-      band_sum += v3.mul(pyramids[i][l]);
-      plain += pyramids[i][l];
-      vsum += vis[i][l];
-    }
+    const cv::Size size = sizes[l];
     cv::Mat3f avg(size);
     for (int y = 0; y < size.height; ++y)
       for (int x = 0; x < size.width; ++x)
-        avg(y, x) = vsum(y, x) > 1e-3f ? band_sum(y, x) / vsum(y, x) : plain(y, x) / float(n);
+        avg(y, x) =
+            vsum[l](y, x) > 1e-3f ? band_sum[l](y, x) / vsum[l](y, x) : plain[l](y, x) / float(n);
     average_band_[l] = avg;
     // Level 0 is the mean band (l^-beta is infinite there: the uniform term alone).
     if (l == 0) continue;
     cv::Mat& U = uniform_image_[l];
-    U.create(size, CV_32FC(kSums));  // continuous
-    std::fill(U.ptr<float>(), U.ptr<float>() + U.total() * kSums, 0.f);
-    for (size_t i = 0; i < n; ++i)
-      for (int y = 0; y < size.height; ++y) {
-        const float* R = responses[i][l][y];
-        const cv::Vec3f* band = pyramids[i][l].ptr<cv::Vec3f>(y);
-        float* u = U.ptr<float>(y);
-        for (int x = 0; x < size.width; ++x, u += kSums) {
-          for (int c = 0; c < 3; ++c) u[c] += R[x] * band[x][c];
-          u[3] += R[x];
-        }
-      }
     for (int y = 0; y < size.height; ++y) {
       float* u = U.ptr<float>(y);
       for (int x = 0; x < size.width; ++x, u += kSums)
