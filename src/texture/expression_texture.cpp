@@ -62,13 +62,10 @@ cv::Mat1b erode_rim(const cv::Mat1b& visible, int erode_px) {
 
 // A visibility (0-1) at each pyramid level: its Gaussian pyramid, so a band sees the mask
 // at the resolution the band has.
-std::vector<cv::Mat1f> gaussian_levels(cv::Mat1f g, int levels) {
-  std::vector<cv::Mat1f> v(levels);
-  for (int l = levels - 1; l >= 0; --l) {
-    v[l] = g;
-    if (l > 0) cv::pyrDown(g, g);
-  }
-  return v;
+std::vector<cv::Mat1f> gaussian_levels(const cv::Mat1f& g, int levels) {
+  std::vector<cv::Mat> finest_first;
+  cv::buildPyramid(g, finest_first, levels - 1);
+  return {finest_first.rbegin(), finest_first.rend()};
 }
 
 // The visibility pyramid of a photo, its rim eroded first (erode_rim).
@@ -86,8 +83,8 @@ std::vector<cv::Mat1f> visibility_pyramid(const cv::Mat1b& visible, int levels, 
 // composed map is smooth, so it is composed on a lattice of every other pixel (`to_mean`
 // sampled where cv::resize's linear upsampling reads it, see move_to_target) and upsampled.
 void sample_frontal(const cv::Mat_<cv::Vec4b>& frontal, const cv::Mat2f& to_frontal,
-                    const cv::Mat2f& to_mean_coarse, cv::Size size, cv::Mat3f& photo,
-                    cv::Mat1f& visible) {
+                    const cv::Mat2f& to_mean_coarse, cv::Mat3f& photo, cv::Mat1f& visible) {
+  const cv::Size size = to_frontal.size();
   cv::Mat2f coarse, map;
   cv::remap(to_frontal, coarse, to_mean_coarse, cv::noArray(), cv::INTER_LINEAR,
             cv::BORDER_REPLICATE);
@@ -368,8 +365,7 @@ void ExpressionTexture::fill_band(int l, const cv::Mat1f& response, const cv::Ma
 
 void ExpressionTexture::warp_photo(int i, const cv::Mat2f& to_mean_coarse, std::vector<Band>& bands,
                                    cv::Mat3f& photo, cv::Mat1f& visibility) const {
-  sample_frontal(frontal_[i], to_frontal_[i], to_mean_coarse, to_frontal_[i].size(), photo,
-                 visibility);
+  sample_frontal(frontal_[i], to_frontal_[i], to_mean_coarse, photo, visibility);
   const int L = params_.levels;
   const BlendBank one = make_blend_bank({photo}, L);
   const std::vector<cv::Mat1f> vis = gaussian_levels(visibility, L);
@@ -381,8 +377,8 @@ void ExpressionTexture::warp_photo(int i, const cv::Mat2f& to_mean_coarse, std::
   }
 }
 
-void ExpressionTexture::blend_level(int l, float cu, const float* U, const std::vector<Term>& terms,
-                                    const cv::Mat3f& average) {
+void ExpressionTexture::blend_level(int l, float cu, const float* U,
+                                    const std::vector<Term>& terms) {
   // Level l of the collapse: the coarser levels' sum upsampled (upsampled_[l]) plus this
   // level's band. Per region pixel, (num, den) = cu (S_w, S_R) + sum_terms k_j (R_j band_j,
   // R_j); the band is num / den, the mean band where no photo has any weight. One run at a
@@ -396,7 +392,7 @@ void ExpressionTexture::blend_level(int l, float cu, const float* U, const std::
   int y0 = 0, x0 = 0;
   const auto mean_band_to = [&](int y, int x) {
     for (; y0 <= y && y0 < up.rows; ++y0, x0 = 0) {
-      const cv::Vec3f* a = average[y0];
+      const cv::Vec3f* a = average_band_[l][y0];
       const cv::Vec3f* u = up[y0];
       cv::Vec3f* o = out[y0];
       const int end = y0 == y ? x : up.cols;
@@ -466,13 +462,12 @@ const cv::Mat3f& ExpressionTexture::synthesize(const std::vector<cv::Point2f>& t
     const double top = std::max(u, k.empty() ? 0.0 : k[0]);
     scale_[l] = top > 0 ? 1 / top : 1;
   }
-  if (params_.mode == TextureMode::expression) move_to_target(target49);
+  const bool expression = params_.mode == TextureMode::expression;
+  if (expression) move_to_target(target49);
   // collapse_pyramid, each level blended straight into the sum, in buffers kept across
   // frames. Coefficients are scaled per level so the largest is 1 (similarities can be
   // 1e-30: keep floats sane).
-  const bool expression = params_.mode == TextureMode::expression;
-  const std::vector<cv::Mat3f>& average = average_band_;
-  const cv::Mat3f* img = expression ? &warped_average_ : &average[0];
+  const cv::Mat3f* img = expression ? &warped_average_ : &average_band_[0];
   std::vector<Term> terms;
   for (int l = 1; l < L; ++l) {
     const double u = params_.weights.tau * std::pow(double(l), -params_.weights.beta);
@@ -482,9 +477,9 @@ const cv::Mat3f& ExpressionTexture::synthesize(const std::vector<cv::Point2f>& t
       const float kj = static_cast<float>(c * k[j]);
       if (kj != 0) terms.emplace_back(expression ? &warped_bands_[j][l] : &bands_[top_[j]][l], kj);
     }
-    cv::pyrUp(*img, upsampled_[l], average[l].size());
+    cv::pyrUp(*img, upsampled_[l], average_band_[l].size());
     blend_level(l, static_cast<float>(c * u),
-                expression ? warped_uniform_[l].data() : uniform_[l].data(), terms, average[l]);
+                expression ? warped_uniform_[l].data() : uniform_[l].data(), terms);
     img = &collapsing_[l];
   }
   if (!expression) return *img;
@@ -516,7 +511,8 @@ void ExpressionTexture::fill_mouth(const std::vector<cv::Point2f>& target49,
   cv::Mat1f mask(box.size(), 0.f);
   cv::fillPoly(mask, std::vector<std::vector<cv::Point>>{poly}, 1.0, cv::LINE_AA, kShift);
   cv::GaussianBlur(mask, mask, {0, 0}, params_.mouth_feather_px, 0, cv::BORDER_CONSTANT);
-  const double top = k.empty() ? 0 : k[0];
+  if (k.empty() || !(k[0] > 0)) return;  // no photo has an expression weight
+  const double top = k[0];
   for (int y = 0; y < box.height; ++y)
     for (int x = 0; x < box.width; ++x) {
       const float m = mask(y, x);

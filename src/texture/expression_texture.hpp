@@ -41,8 +41,9 @@ struct TextureParams {
   /// Expression mode: Gaussian width of the edge of the target's inner-lip polygon, inside
   /// which the texture is the expression term alone (grid px).
   double mouth_feather_px = 1.5;
-  /// Grid px around the model's face mask where the blend is computed (all of the grid for a
-  /// model without a mask); beyond, the texture is the collection's mean. Whatever samples
+  /// Grid px around the model's face mask where the neutral blend is computed (all of the
+  /// grid for a model without a mask, and in the expression mode, whose texture coordinates
+  /// move with the expression); beyond, the texture is the collection's mean. Whatever samples
   /// the texture must stay within this margin (the render's mesh: render.mesh_step).
   int region_margin_px = 8;
 
@@ -106,9 +107,8 @@ class ExpressionTexture {
   static constexpr int kSums = 7;
   /// Level `level` of the collapse into collapsing_[level]: upsampled_[level] plus the blend
   /// of the sums U (kSums planes over the region, the uniform ones scaled by cu) and
-  /// `terms`; `average` outside the region.
-  void blend_level(int level, float cu, const float* U, const std::vector<Term>& terms,
-                   const cv::Mat3f& average);
+  /// `terms`; the mean band outside the region.
+  void blend_level(int level, float cu, const float* U, const std::vector<Term>& terms);
   /// A kSums-channel image of level l over the region's pixels, planar (channel c at c x
   /// pixels).
   std::vector<float> planar(int level, const cv::Mat& sums) const;
