@@ -78,37 +78,78 @@ PERSONA_SIMD_DISPATCH void primal_row(const float* __restrict qx, const float* _
   }
 }
 
+// What an iteration changed on a row, added to `change` (sum of (f_bar - f)^2) and `size`
+// (sum of f^2 over the mask). Summed in eight float lanes where the CPU has AVX2: a sum in
+// one double (which the compiler may not reorder into lanes) is a chain of dependent
+// additions, and cost a third of the solve.
+void change_row(const float* f, const float* fb, const float* m, int n, double& change,
+                double& size) {
+  float c = 0, s = 0;
+  for (int x = 0; x < n; ++x) {
+    const float d = fb[x] - f[x];
+    c += d * d;
+    s += m[x] * f[x] * f[x];
+  }
+  change += c, size += s;
+}
+
+#if PERSONA_X86_INTRINSICS
+PERSONA_AVX2 void change_row_avx2(const float* f, const float* fb, const float* m, int n,
+                                  double& change, double& size) {
+  __m256 c = _mm256_setzero_ps(), s = _mm256_setzero_ps();
+  int x = 0;
+  for (; x + 8 <= n; x += 8) {
+    const __m256 fx = _mm256_loadu_ps(f + x);
+    const __m256 d = _mm256_sub_ps(_mm256_loadu_ps(fb + x), fx);
+    c = _mm256_fmadd_ps(d, d, c);
+    s = _mm256_fmadd_ps(_mm256_mul_ps(_mm256_loadu_ps(m + x), fx), fx, s);
+  }
+  alignas(32) float cs[8], ss[8];
+  _mm256_store_ps(cs, c), _mm256_store_ps(ss, s);
+  for (int j = 0; j < 8; ++j) change += cs[j], size += ss[j];
+  if (x < n) change_row(f + x, fb + x, m + x, n - x, change, size);
+}
+#endif
+
 // Iterations of Alg. 3 on the state's ROI until `max_iterations` or until an iteration
 // changes f by less than `tolerance` of |f|; returns the iterations run.
 int iterate(RofState& st, const cv::Mat1f& g, const Steps& k, int max_iterations,
             double tolerance) {
   const int x0 = st.roi.x, n = st.roi.width, y0 = st.roi.y, y1 = st.roi.y + st.roi.height;
-  // The change of an iteration is (f_bar - f) / theta: measured after the sweep, every few
-  // iterations, so that the sweeps stay free of reductions.
-  constexpr int kCheckEvery = 3;
+  // Within an iteration, row y's dual step reads f_bar on rows y and y + 1, which the primal
+  // steps of rows above have not touched yet, and row y's primal step needs the duals of
+  // rows y and y - 1, just made: the two half-steps interleave row by row. Across
+  // iterations, row y of the next one needs only rows up to y + 1 of this one: a block of
+  // kBlock iterations sweeps the rows as a wavefront, each a row behind the one before, so
+  // the planes come from memory once per block instead of once per iteration (at the
+  // paper's grid they take 2.4 MB, more than these machines' 2 MB L2; the wavefront's rows
+  // fit in L1). Every value is computed from the same operands as one iteration at a time:
+  // the iterates are those of the plain order.
+  // The change of an iteration is (f_bar - f) / theta: measured on the block's last
+  // iteration as its rows are made, so the sweeps need no pass of their own.
+  constexpr int kBlock = 3;
+#if PERSONA_X86_INTRINSICS
+  static auto* const changed = cpu_has_avx2_fma() ? change_row_avx2 : change_row;
+#else
+  auto* const changed = change_row;
+#endif
   const double tol2 = tolerance * tolerance * k.theta * k.theta;
-  for (int it = 0; it < max_iterations; ++it) {
-    // One sweep: row y's dual step reads f_bar on rows y and y + 1, which the primal steps
-    // of rows above have not touched yet, and row y's primal step needs the duals of rows
-    // y and y - 1, just made: the two half-steps of Alg. 3 interleave row by row, each
-    // row's planes still in cache.
-    for (int y = y0; y < y1; ++y) {
-      dual_row(st.f_bar[y] + x0, st.f_bar[y + 1] + x0, st.ex[y] + x0, st.ey[y] + x0,
-               st.px[y + 1] + 1 + x0, st.py[y + 1] + 1 + x0, n, k);
-      primal_row(st.px[y + 1] + 1 + x0, st.py[y + 1] + 1 + x0, st.py[y] + 1 + x0, g[y] + x0,
-                 st.m[y] + x0, st.f[y] + x0, st.f_bar[y] + x0, n, k);
-    }
-    if (tolerance <= 0 || (it + 1) % kCheckEvery) continue;
+  for (int it = 0; it < max_iterations; it += kBlock) {
+    const int block = std::min(kBlock, max_iterations - it);
+    const bool check = tolerance > 0 && block == kBlock;
     double change = 0, size = 0;
-    for (int y = y0; y < y1; ++y) {
-      const float *f = st.f[y] + x0, *fb = st.f_bar[y] + x0, *m = st.m[y] + x0;
-      for (int x = 0; x < n; ++x) {
-        const double d = fb[x] - f[x];
-        change += d * d;
-        size += m[x] * double(f[x]) * f[x];
+    for (int s = y0; s < y1 + block - 1; ++s)
+      for (int t = 0; t < block; ++t) {
+        const int y = s - t;
+        if (y < y0 || y >= y1) continue;
+        dual_row(st.f_bar[y] + x0, st.f_bar[y + 1] + x0, st.ex[y] + x0, st.ey[y] + x0,
+                 st.px[y + 1] + 1 + x0, st.py[y + 1] + 1 + x0, n, k);
+        primal_row(st.px[y + 1] + 1 + x0, st.py[y + 1] + 1 + x0, st.py[y] + 1 + x0, g[y] + x0,
+                   st.m[y] + x0, st.f[y] + x0, st.f_bar[y] + x0, n, k);
+        if (check && t == block - 1)
+          changed(st.f[y] + x0, st.f_bar[y] + x0, st.m[y] + x0, n, change, size);
       }
-    }
-    if (change <= tol2 * size) return it + 1;
+    if (check && change <= tol2 * size) return it + block;
   }
   return max_iterations;
 }

@@ -8,3 +8,19 @@
 #else
 #define PERSONA_SIMD_DISPATCH
 #endif
+
+// Hand-written AVX2 + FMA kernels: compiled with this attribute beside a generic version, and
+// chosen at run time by cpu_has_avx2_fma().
+#if defined(__x86_64__) && defined(__GNUC__)
+#include <immintrin.h>
+#define PERSONA_X86_INTRINSICS 1
+#define PERSONA_AVX2 __attribute__((target("avx2,fma")))
+namespace persona {
+inline bool cpu_has_avx2_fma() {
+  __builtin_cpu_init();
+  return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+}
+}  // namespace persona
+#else
+#define PERSONA_X86_INTRINSICS 0
+#endif

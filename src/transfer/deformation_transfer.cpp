@@ -8,12 +8,9 @@
 
 #include <opencv2/core/utility.hpp>
 
-#if defined(__x86_64__) && defined(__GNUC__)
-#include <immintrin.h>
-#endif
-
 #include "geometry/bilinear.hpp"
 #include "geometry/warp.hpp"
+#include "math/simd_dispatch.hpp"
 
 namespace persona {
 TransferParams TransferParams::from_config(const Config& cfg, const CanonicalGrid& grid) {
@@ -222,12 +219,9 @@ void DeformationTransfer::magnitudes(const cv::Mat3f& delta, int begin, int end)
   }
 }
 
-#if defined(__x86_64__) && defined(__GNUC__)
-#define PERSONA_AVX2 __attribute__((target("avx2,fma")))
-
+#if PERSONA_X86_INTRINSICS
 bool DeformationTransfer::simd_available() {
-  __builtin_cpu_init();
-  return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+  return cpu_has_avx2_fma();
 }
 
 namespace {
