@@ -1,22 +1,20 @@
 #include "face/face_detector.hpp"
 
 #include <algorithm>
-#include <filesystem>
-#include <stdexcept>
 
 #include <dlib/image_processing.h>
 #include <dlib/image_processing/frontal_face_detector.h>
 #include <dlib/opencv/cv_image.h>
 #include <opencv2/imgproc.hpp>
 
-#include "face/landmarks.hpp"
+#include "face/shape_predictor.hpp"
 
 namespace persona {
 
 struct FaceDetector::Impl {
   DetectorParams params;
   dlib::frontal_face_detector hog = dlib::get_frontal_face_detector();
-  std::shared_ptr<const dlib::shape_predictor> predictor;
+  std::shared_ptr<const ShapePredictor> predictor;
 };
 
 DetectorParams DetectorParams::from_config(const Config& cfg) {
@@ -29,20 +27,7 @@ DetectorParams DetectorParams::from_config(const Config& cfg) {
 
 FaceDetector::FaceDetector(const DetectorParams& params) : impl_(std::make_unique<Impl>()) {
   impl_->params = params;
-  auto sp = std::make_shared<dlib::shape_predictor>();
-  if (!std::filesystem::is_regular_file(params.landmark_model))
-    throw std::runtime_error(params.landmark_model +
-                             ": landmark model not found (install Debian's libdlib-data)");
-  try {
-    dlib::deserialize(params.landmark_model) >> *sp;
-  } catch (const std::exception& e) {
-    throw std::runtime_error(params.landmark_model + ": not a dlib shape predictor (" + e.what() +
-                             ")");
-  }
-  if (sp->num_parts() != kLandmarks)
-    throw std::runtime_error(params.landmark_model + ": predicts " +
-                             std::to_string(sp->num_parts()) + " landmarks, not 68");
-  impl_->predictor = std::move(sp);
+  impl_->predictor = std::make_shared<const ShapePredictor>(params.landmark_model);
 }
 
 FaceDetector::~FaceDetector() = default;
@@ -86,13 +71,7 @@ std::vector<cv::Rect> FaceDetector::detect(const cv::Mat1b& gray, int max_side) 
 }
 
 std::vector<cv::Point2f> FaceDetector::fit(const cv::Mat1b& gray, const cv::Rect& box) const {
-  dlib::cv_image<unsigned char> img(gray);
-  const dlib::full_object_detection shape = (*impl_->predictor)(
-      img, dlib::rectangle(box.x, box.y, box.x + box.width - 1, box.y + box.height - 1));
-  std::vector<cv::Point2f> pts(kLandmarks);
-  for (int i = 0; i < kLandmarks; ++i)
-    pts[i] = {static_cast<float>(shape.part(i).x()), static_cast<float>(shape.part(i).y())};
-  return pts;
+  return impl_->predictor->fit(gray, box);
 }
 
 std::optional<FaceDetection> FaceDetector::detect_largest(const cv::Mat1b& gray) {

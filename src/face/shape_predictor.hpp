@@ -1,0 +1,46 @@
+// dlib's 68-landmark shape predictor (Kazemi & Sullivan's cascade of regression trees), read
+// from dlib's own model file and evaluated to exactly dlib's landmarks, faster: the leaf
+// vectors are packed in one array (dlib allocates each separately and adds it through a BLAS
+// call), each cascade level first walks all its trees without branches (they read the same
+// pixels, so their leaves are independent), then adds the leaves in dlib's order, prefetching
+// a few trees ahead. Same features, same additions in the same order: bit-identical results.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <dlib/geometry/vector.h>
+#include <dlib/matrix.h>
+#include <opencv2/core.hpp>
+
+namespace persona {
+
+class ShapePredictor {
+ public:
+  /// Reads a dlib shape_predictor file (e.g. shape_predictor_68_face_landmarks.dat). Throws
+  /// std::runtime_error naming the file if it is missing, not a dlib shape predictor, or does
+  /// not predict 68 landmarks.
+  explicit ShapePredictor(const std::string& path);
+
+  /// The 68 landmarks fitted inside a face box (it may reach outside the photo; pixels there
+  /// read as 0, as in dlib), photo pixels rounded as dlib rounds them. Thread-safe.
+  std::vector<cv::Point2f> fit(const cv::Mat1b& gray, const cv::Rect& box) const;
+
+ private:
+  struct Split {
+    std::uint32_t idx1, idx2;  ///< feature pixels compared, of the tree's cascade level
+    float thresh;              ///< left child when pixel idx1 - pixel idx2 > thresh
+  };
+
+  dlib::matrix<float, 0, 1> initial_shape_;  ///< mean shape, box-normalised, (x, y) pairs
+  /// Per cascade level, each feature pixel as an offset from its nearest initial-shape point.
+  std::vector<std::vector<unsigned long>> anchor_idx_;
+  std::vector<std::vector<dlib::vector<float, 2>>> deltas_;
+  std::size_t trees_ = 0;      ///< trees per cascade level
+  std::size_t splits_ = 0;     ///< split nodes per tree (a complete tree: leaves = splits + 1)
+  std::vector<Split> nodes_;   ///< [level][tree][node], breadth first as dlib stores them
+  std::vector<float> leaves_;  ///< [level][tree][leaf][shape coordinate]
+};
+
+}  // namespace persona
