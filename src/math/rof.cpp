@@ -111,11 +111,11 @@ PERSONA_AVX2 void change_row_avx2(const float* f, const float* fb, const float* 
 }
 #endif
 
-// Iterations of Alg. 3 on the state's ROI until `max_iterations` or until an iteration
+// Iterations of Alg. 3 on the mask's row spans until `max_iterations` or until an iteration
 // changes f by less than `tolerance` of |f|; returns the iterations run.
 int iterate(RofState& st, const cv::Mat1f& g, const Steps& k, int max_iterations,
             double tolerance) {
-  const int x0 = st.roi.x, n = st.roi.width, y0 = st.roi.y, y1 = st.roi.y + st.roi.height;
+  const int y0 = st.roi.y, y1 = st.roi.y + st.roi.height;
   // Within an iteration, row y's dual step reads f_bar on rows y and y + 1, which the primal
   // steps of rows above have not touched yet, and row y's primal step needs the duals of
   // rows y and y - 1, just made: the two half-steps interleave row by row. Across
@@ -142,6 +142,8 @@ int iterate(RofState& st, const cv::Mat1f& g, const Steps& k, int max_iterations
       for (int t = 0; t < block; ++t) {
         const int y = s - t;
         if (y < y0 || y >= y1) continue;
+        const int x0 = st.spans[y - y0][0], n = st.spans[y - y0][1] - x0;
+        if (n <= 0) continue;
         dual_row(st.f_bar[y] + x0, st.f_bar[y + 1] + x0, st.ex[y] + x0, st.ey[y] + x0,
                  st.px[y + 1] + 1 + x0, st.py[y + 1] + 1 + x0, n, k);
         primal_row(st.px[y + 1] + 1 + x0, st.py[y + 1] + 1 + x0, st.py[y] + 1 + x0, g[y] + x0,
@@ -181,6 +183,14 @@ const cv::Mat1f& rof_huber(const cv::Mat1f& g, const cv::Mat1b& mask, const RofP
     state.px(inner) = state.px(inner).mul(state.ex);
     state.py(inner) = state.py(inner).mul(state.ey);
     state.roi = cv::boundingRect(mask);
+    state.spans.assign(state.roi.height, cv::Vec2i(0, 0));
+    for (int y = state.roi.y; y < state.roi.y + state.roi.height; ++y) {
+      const uchar* row = mask[y];
+      int first = state.roi.x, last = state.roi.x + state.roi.width - 1;
+      while (first <= last && !row[first]) ++first;
+      while (last >= first && !row[last]) --last;
+      if (first <= last) state.spans[y - state.roi.y] = {first, last + 1};
+    }
   }
   cv::Mat1f& f = state.f;
   g.copyTo(f);

@@ -7,6 +7,8 @@
 // warm-started from the previous solution's dual field.
 #pragma once
 
+#include <vector>
+
 #include <opencv2/core.hpp>
 
 namespace persona {
@@ -33,7 +35,10 @@ struct RofState {
   cv::Mat1b mask;       ///< the mask the planes below were made from
   cv::Mat1f ex, ey, m;  ///< 1 on edges between two mask pixels, and on mask pixels; else 0
   cv::Rect roi;         ///< the mask's bounding box: nothing changes outside it
-  int iterations = 0;   ///< iterations the last solve ran
+  /// Per row of `roi`, the columns from its first mask pixel to past its last (empty: none):
+  /// every dual and primal that can change lies there.
+  std::vector<cv::Vec2i> spans;
+  int iterations = 0;  ///< iterations the last solve ran
 };
 
 /// Denoises g (CV_32F) inside mask (CV_8U, 255 = data). `state` warm-starts the solve when it
