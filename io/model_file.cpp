@@ -291,6 +291,9 @@ PersonaModel read_model(const std::filesystem::path& path) {
   m.mean_depth = r.get_mat(CV_32FC1, H, W);
   m.albedo = r.get_mat(CV_32FC1, H, W);
   m.mean_fiducials = get_points(r, name);
+  if (rank < 1 || rank > kMaxAppearanceRank)
+    throw std::runtime_error(name + ": corrupt model (appearance rank " + std::to_string(rank) +
+                             ")");
   m.appearance_basis = r.get_mat(CV_32FC1, rank, W * H);
   for (cv::Mat3b* a : {&m.average_frontal, &m.average_tps, &m.average_dense, &m.average_multiscale})
     *a = r.get_mat(CV_8UC3, H, W);

@@ -11,6 +11,7 @@
 
 #include "geometry/warp.hpp"
 #include "math/low_rank.hpp"
+#include "model/persona_model.hpp"
 
 namespace persona {
 namespace {
@@ -31,7 +32,7 @@ cv::Mat2f dense_flow(const cv::Mat1b& from, const cv::Mat1b& to, const Collectio
 
 CollectionFlowParams CollectionFlowParams::from_config(const Config& cfg) {
   CollectionFlowParams p;
-  p.rank = static_cast<int>(cfg.integer("collection_flow.rank", 1, 16));
+  p.rank = static_cast<int>(cfg.integer("collection_flow.rank", 1, kMaxAppearanceRank));
   p.iterations = static_cast<int>(cfg.integer("collection_flow.iterations", 0, 10));
   p.method = cfg.choice("collection_flow.method", {"dis", "deepflow"});
   p.alpha = cfg.real("collection_flow.alpha", 0.0, 1000.0);

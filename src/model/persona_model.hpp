@@ -35,6 +35,9 @@ struct AlignedPhoto {
 /// Photos seen by `persona build` that did not make it into the model, by reason.
 using RejectionCounts = std::map<std::string, int>;
 
+/// The largest appearance subspace a model may have (paper: 4).
+inline constexpr int kMaxAppearanceRank = 16;
+
 struct PersonaModel {
   /// Bumped on every incompatible change of the file layout (io/model_file).
   static constexpr std::uint32_t kFormatVersion = 2;
@@ -48,7 +51,8 @@ struct PersonaModel {
   std::vector<cv::Point2f> mean_fiducials;  ///< mean F^i over the photos, 68, on the grid
 
   /// Rank-k appearance subspace of the aligned gray photos ([14], [15]): basis rows are
-  /// images over the full grid (k x width*height), with the stack's singular values.
+  /// images over the full grid (k x width*height, 1 <= k <= kMaxAppearanceRank), with the
+  /// stack's singular values.
   cv::Mat1f appearance_basis;
   std::vector<float> singular_values;
   double conditioning = 0;  ///< sigma_4 / sigma_1 of the stack: lighting variation

@@ -168,6 +168,18 @@ TEST_CASE("model file: damaged, foreign and future files are refused saying whic
   SECTION("missing") {
     CHECK_THROWS_WITH(io::read_model(temp_file("absent.persona")), Contains("cannot open"));
   }
+  SECTION("an appearance subspace no build makes") {
+    // Consistent and checksummed, but of a rank the run's fit is not made for.
+    PersonaModel m = random_model(2);
+    for (int rank : {0, kMaxAppearanceRank + 1}) {
+      m.appearance_basis = cv::Mat1f::zeros(rank, m.grid.width * m.grid.height);
+      io::write_model(m, bad);
+      INFO("rank " << rank);
+      CHECK_THROWS_WITH(io::read_model(bad), Contains(bad.string()) &&
+                                                 Contains("corrupt model (appearance rank " +
+                                                          std::to_string(rank) + ")"));
+    }
+  }
   std::filesystem::remove(good);
   std::filesystem::remove(bad);
 }
