@@ -16,15 +16,15 @@
 namespace persona {
 
 struct DriverFlowParams {
-  double alpha = 20;                  ///< smoothness of DIS's variational refinement
-  double max_refinement_px = 1;       ///< how far the dense flow may depart from the fiducials' TPS
-  double tps_lambda = 10;             ///< the initialising TPS (paper eq. 1)
-  int tps_step = 4;                   ///< the TPS is evaluated exactly every tps_step grid px
-  int dis_finest_scale = 1;           ///< DIS: the finest pyramid level it computes (0 = full size)
-  int dis_patch_size = 8;             ///< DIS: patch side (px)
-  int dis_patch_stride = 4;           ///< DIS: patch spacing (px)
-  int dis_descent_iterations = 4;     ///< DIS: gradient descent iterations per patch
-  int dis_refinement_iterations = 5;  ///< DIS: variational refinement iterations per level
+  int level = 1;                   ///< the flow is computed on the grid downsampled 2^level times
+  double alpha = 20;               ///< smoothness weight of the variational flow
+  double delta = 5;                ///< its brightness-constancy weight
+  double gamma = 10;               ///< its gradient-constancy weight
+  int fixed_point_iterations = 5;  ///< its outer (linearisation) iterations
+  int sor_iterations = 5;          ///< its inner SOR iterations per outer one
+  double max_refinement_px = 1;    ///< how far the dense flow may depart from the fiducials' TPS
+  double tps_lambda = 10;          ///< the initialising TPS (paper eq. 1)
+  int tps_step = 4;                ///< the TPS is evaluated exactly every tps_step grid px
   FrontalizeParams frontalize;
 
   static DriverFlowParams from_config(const Config& cfg);
@@ -32,7 +32,9 @@ struct DriverFlowParams {
 
 /// The frontalized frame projected onto a model's appearance subspace, fitted on the visible
 /// face pixels only (least squares): the model's mean expression under the frame's light.
-cv::Mat1f relight(const cv::Mat1f& frontal, const cv::Mat1b& visible, const PersonaModel& model);
+/// `simd`: the AVX2 sums where the CPU has them (off: the generic loop, for tests).
+cv::Mat1f relight(const cv::Mat1f& frontal, const cv::Mat1b& visible, const PersonaModel& model,
+                  bool simd = true);
 
 /// 3-D translation field of a grid flow on a mean shape: the surface point at x + w(x)
 /// minus the one at x (cm).
@@ -63,12 +65,13 @@ class DriverFlow {
   const PersonaModel& driver_;
   DriverFlowParams params_;
   FrontalizationShape shape_;
-  cv::Ptr<cv::DISOpticalFlow> dis_;
+  cv::Ptr<cv::VariationalRefinement> refine_;
   cv::Mat1f weight_;  // the face mask, feathered: flow is trusted inside the face
   // Per-frame buffers, kept so a frame allocates none of them.
   cv::Mat2f map_;
   cv::Mat warped_;
-  cv::Mat1b gray8_, from8_, to8_;
+  cv::Mat1b gray8_, from8_, to8_, from_small_, to_small_;
+  cv::Mat2f flow_small_;
   Result result_;
 };
 

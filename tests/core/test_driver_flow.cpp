@@ -7,6 +7,7 @@
 #include "face/landmarks.hpp"
 #include "flow/driver_flow.hpp"
 #include "geometry/warp.hpp"
+#include "math/simd_dispatch.hpp"
 #include "math/tps.hpp"
 #include "synthetic_face.hpp"
 #include "transfer/correspondence.hpp"
@@ -152,6 +153,25 @@ TEST_CASE("driver flow: a change of light alone gives near-zero flow", "[driver_
     INFO("light " << light << ": mean flow " << mean / n << " px");
     CHECK(mean / n < 0.1);
   }
+}
+
+TEST_CASE("driver flow: the AVX2 relighting sums give the generic loop's fit", "[driver_flow]") {
+  if (!cpu_has_avx2_fma()) {
+    WARN("no AVX2 + FMA here: only the generic loop runs, nothing to compare");
+    return;
+  }
+  SyntheticDriver S;
+  const cv::Mat1f frontal = S.lit(cv::normalize(cv::Vec3f(-0.5f, 0.3f, 1.f)), 0.2f);
+  // The frame saw the face but for its left third (a turned head), so that the seen mask
+  // cuts through the eight-pixel blocks.
+  cv::Mat1b visible = S.T.shape.mask.clone();
+  visible(cv::Rect(0, 0, visible.cols / 3 + 1, visible.rows)).setTo(0);
+  const cv::Mat1f vector = relight(frontal, visible, S.model, true);
+  const cv::Mat1f generic = relight(frontal, visible, S.model, false);
+  const double diff = cv::norm(vector, generic, cv::NORM_INF);
+  INFO("max difference " << diff << " gray levels");
+  CHECK(diff < 1e-3);
+  CHECK(cv::norm(generic, frontal, cv::NORM_INF, S.T.shape.mask) > 1);  // it did relight
 }
 
 TEST_CASE("driver flow: a grid flow lifts onto the mean mesh", "[driver_flow]") {

@@ -127,7 +127,7 @@ TEST_CASE(
   };
   INFO("PSNR " << at(neutral, "psnr") << " vs baseline " << at(neutral, "baseline_psnr")
                << ", SSIM " << at(neutral, "ssim") << " vs " << at(neutral, "baseline_ssim"));
-  // Measured: 20.7 dB against 14.9 dB, SSIM 0.742 against 0.686.
+  // Measured: 20.7 dB against 14.9 dB, SSIM 0.741 against 0.686.
   CHECK(at(neutral, "psnr") > at(neutral, "baseline_psnr") + 3);
   CHECK(at(neutral, "ssim") > at(neutral, "baseline_ssim") + 0.02);
   CHECK(neutral.at("self_reenactment").at("frames").get<int>() > 100);
@@ -135,9 +135,9 @@ TEST_CASE(
   INFO("mouth PSNR " << at(expression, "mouth_psnr") << " vs neutral " << at(neutral, "mouth_psnr")
                      << " dB, SSIM " << at(expression, "mouth_ssim") << " vs "
                      << at(neutral, "mouth_ssim"));
-  // Measured: 23.72 against 23.71 dB, SSIM 0.7535 against 0.7499; run to run the figures
-  // move by about 0.002 dB. Held out the same way, clip05 gives 20.84 against 20.54 dB
-  // (SSIM 0.660 against 0.651) and clip12 20.93 against 20.87 (0.629 against 0.627).
+  // Measured: 23.704 against 23.697 dB, SSIM 0.7518 against 0.7486; run to run the figures
+  // move by about 0.002 dB. Held out the same way, clip05 gives 20.83 against 20.52 dB
+  // (SSIM 0.660 against 0.650) and clip12 20.97 against 20.92 (0.631 against 0.629).
   CHECK(at(expression, "mouth_psnr") > at(neutral, "mouth_psnr"));
   CHECK(at(expression, "mouth_ssim") > at(neutral, "mouth_ssim"));
   // The rest of the face is no worse for it.
