@@ -19,7 +19,7 @@ TEST_CASE("driver cache: the key follows the build's parameters, not the run's",
     const auto plain = key("", input);
     // Online stages and tools: the same model.
     CHECK(key("render.feather_px=3.0", input) == plain);
-    CHECK(key("driver_flow.dis_patch_stride=4", input) == plain);
+    CHECK(key("driver_flow.sor_iterations=4", input) == plain);
     CHECK(key("transfer.rof_tolerance=0.001", input) == plain);
     CHECK(key("encode.crf=30", input) == plain);
     // What the build reads: another model.
