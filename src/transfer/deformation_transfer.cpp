@@ -162,10 +162,19 @@ DeformationTransfer::DeformationTransfer(GridSurface driver, GridSurface puppet,
     for (int u = 0; u < size.width; ++u) {
       if (!puppet_.mask(v, u)) continue;
       pixels_.push_back(v * size.width + u);
-      taps_.push_back(bilinear_tap(dsize, dsize.width, cv::Point2f(corr_.puppet_to_driver(v, u))));
-      driver_at_.push_back(bilinear(driver_.points[0], taps_.back()));
+      const BilinearTap t =
+          bilinear_tap(dsize, dsize.width, cv::Point2f(corr_.puppet_to_driver(v, u)));
+      driver_pos_[0].push_back(float(t.offset % t.stride) + t.fx);
+      driver_pos_[1].push_back(float(t.offset / t.stride) + t.fy);
+      const cv::Vec3f x = bilinear(driver_.points[0], t);
+      for (int c = 0; c < 3; ++c) driver_at_[c].push_back(x[c]);
     }
-  tracks_.assign(pixels_.size(), FootTrack{});
+  const size_t n = pixels_.size();
+  tracks_.tracked.assign(n, 0);
+  for (auto* plane : {&tracks_.foot[0], &tracks_.foot[1], &tracks_.q[0], &tracks_.q[1],
+                      &tracks_.q[2], &tracks_.step[0], &tracks_.step[1], &tracks_.step[2],
+                      &tracks_.step[3], &tracks_.step[4], &tracks_.step[5]})
+    plane->assign(n, 0.f);
 }
 
 // The raw magnitudes f of puppet mask pixels [begin, end), the loop of a frame: everywhere
@@ -179,32 +188,35 @@ void DeformationTransfer::magnitudes(const cv::Mat3f& delta, int begin, int end)
   cv::Vec3f* dir_out = direction_[0];
   for (int k = begin; k < end; ++k) {
     const int i = pixels_[k];
-    FootTrack& track = tracks_[k];
-    const Float3 d = bilinear_packed(D, taps_[k]);
+    FootTracks& tr = tracks_;
+    const cv::Point2f start(driver_pos_[0][k], driver_pos_[1][k]);
+    const Float3 d = bilinear_packed(D, bilinear_tap(delta.size(), delta.cols, start));
     const float len = std::sqrt(dot3(d.v, d.v));
     if (len < 1e-6f) {
       raw[i] = 0;
       dir_out[i] = {0, 0, 0};
-      track.tracked = 0;
+      tr.tracked[k] = 0;
       continue;
     }
-    const cv::Vec3f& x = driver_at_[k];
-    const float q[3] = {x[0] + d.v[0], x[1] + d.v[1], x[2] + d.v[2]};
+    const float q[3] = {driver_at_[0][k] + d.v[0], driver_at_[1][k] + d.v[1],
+                        driver_at_[2][k] + d.v[2]};
     // From the last frame's foot point moved by the last frame's tangent frame along q's
     // motion since (its first Gauss-Newton step without a lookup): GN then mostly stops at
     // its first sample. Without a last frame, from the driver position itself.
-    const BilinearTap& t = taps_[k];
-    cv::Point2f foot(float(t.offset % t.stride) + t.fx, float(t.offset / t.stride) + t.fy);
-    if (track.tracked) {
-      const float dq[3] = {q[0] - track.q[0], q[1] - track.q[1], q[2] - track.q[2]};
-      foot = track.foot + cv::Point2f(dot3(track.frame.step_u, dq), dot3(track.frame.step_v, dq));
+    cv::Point2f foot = start;
+    if (tr.tracked[k]) {
+      const float dq[3] = {q[0] - tr.q[0][k], q[1] - tr.q[1][k], q[2] - tr.q[2][k]};
+      const float su[3] = {tr.step[0][k], tr.step[1][k], tr.step[2][k]};
+      const float sv[3] = {tr.step[3][k], tr.step[4][k], tr.step[5][k]};
+      foot = cv::Point2f(tr.foot[0][k], tr.foot[1][k]) + cv::Point2f(dot3(su, dq), dot3(sv, dq));
     }
     float offset[3];
-    const AtFoot at =
-        bilinear_packed(at_foot_.data(), foot_point(driver_, q, foot, offset, track.frame));
-    track.tracked = 1;
-    track.foot = foot;
-    std::copy(q, q + 3, track.q);
+    SurfaceFrame frame;
+    const AtFoot at = bilinear_packed(at_foot_.data(), foot_point(driver_, q, foot, offset, frame));
+    tr.tracked[k] = 1;
+    tr.foot[0][k] = foot.x, tr.foot[1][k] = foot.y;
+    for (int c = 0; c < 3; ++c)
+      tr.q[c][k] = q[c], tr.step[c][k] = frame.step_u[c], tr.step[3 + c][k] = frame.step_v[c];
     // What is left of q off the driver's surface goes along in the puppet's local frame.
     rotate_between(at.driver_normal, at.puppet_normal, offset);
     const float inv = 1 / len;
@@ -287,34 +299,19 @@ PERSONA_AVX2 inline __m256 field8(const T* base, __m256i index, int float_offset
 // The loop of magnitudes() eight pixels at a time: the same steps, its lookups as gathers.
 // Gauss-Newton runs until every lane has stopped; a lane that stopped keeps its result.
 PERSONA_AVX2 void DeformationTransfer::magnitudes_avx2(const cv::Mat3f& delta, int begin, int end) {
-  static_assert(sizeof(BilinearTap) == 4 * sizeof(float) && sizeof(FootTrack) % 4 == 0);
   const cv::Size dsize = driver_.points.size();
   const int W = dsize.width;
   const Float3* D = float3s(delta);
   const SurfaceFrame* frames = driver_.frames.data();
   const Float3* points = float3s(driver_.points);
   const Float3* P = float3s(puppet_.points);
-  constexpr int kTrackTracked = offsetof(FootTrack, tracked) / 4;
-  constexpr int kTrackFoot = offsetof(FootTrack, foot) / 4, kTrackQ = offsetof(FootTrack, q) / 4;
-  constexpr int kTrackFrame = offsetof(FootTrack, frame) / 4;
+  FootTracks& tr = tracks_;
   const __m256 to_px = _mm256_set1_ps(static_cast<float>(params_.px_per_cm));
-  const __m256 inv_w = _mm256_set1_ps(1.f / W), half = _mm256_set1_ps(0.5f);
   const __m256 one = _mm256_set1_ps(1.f);
   int k = begin;
   for (; k + 8 <= end; k += 8) {
-    const __m256i kk =
-        _mm256_add_epi32(_mm256_set1_epi32(k), _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7));
-    // The fixed tap of B(x') and its grid position.
-    const __m256i tap4 = _mm256_slli_epi32(kk, 2);
-    const __m256i off = _mm256_i32gather_epi32(reinterpret_cast<const int*>(taps_.data()), tap4, 4);
-    const __m256 fx =
-        _mm256_i32gather_ps(reinterpret_cast<const float*>(taps_.data()) + 2, tap4, 4);
-    const __m256 fy =
-        _mm256_i32gather_ps(reinterpret_cast<const float*>(taps_.data()) + 3, tap4, 4);
-    const __m256 offf = _mm256_cvtepi32_ps(off);
-    const __m256 y0 = _mm256_floor_ps(_mm256_mul_ps(_mm256_add_ps(offf, half), inv_w));
-    const __m256 x0 = _mm256_fnmadd_ps(y0, _mm256_set1_ps(float(W)), offf);
-    const __m256 bu = _mm256_add_ps(x0, fx), bv = _mm256_add_ps(y0, fy);
+    const __m256 bu = _mm256_loadu_ps(driver_pos_[0].data() + k);
+    const __m256 bv = _mm256_loadu_ps(driver_pos_[1].data() + k);
     const Taps8 tb = taps8(dsize, W, bu, bv);
     __m256 d[3];
     bilinear8(D, W, tb, d);
@@ -322,20 +319,22 @@ PERSONA_AVX2 void DeformationTransfer::magnitudes_avx2(const cv::Mat3f& delta, i
     const __m256 valid = _mm256_cmp_ps(len2, _mm256_set1_ps(1e-12f), _CMP_GE_OQ);
     const __m256 len = _mm256_sqrt_ps(_mm256_max_ps(len2, _mm256_set1_ps(1e-12f)));
     __m256 q[3];
-    for (int c = 0; c < 3; ++c) q[c] = _mm256_add_ps(field8(driver_at_.data(), kk, c), d[c]);
+    for (int c = 0; c < 3; ++c)
+      q[c] = _mm256_add_ps(_mm256_loadu_ps(driver_at_[c].data() + k), d[c]);
     // The start: the last foot moved by the last frame along q's motion, else B(x').
     const __m256 tracked = _mm256_castsi256_ps(_mm256_cmpgt_epi32(
-        _mm256_castps_si256(field8(tracks_.data(), kk, kTrackTracked)), _mm256_setzero_si256()));
+        _mm256_loadu_si256(reinterpret_cast<const __m256i*>(tr.tracked.data() + k)),
+        _mm256_setzero_si256()));
     __m256 dq[3], su_last[3], sv_last[3];
     for (int c = 0; c < 3; ++c) {
-      dq[c] = _mm256_sub_ps(q[c], field8(tracks_.data(), kk, kTrackQ + c));
-      su_last[c] = field8(tracks_.data(), kk, kTrackFrame + 3 + c);
-      sv_last[c] = field8(tracks_.data(), kk, kTrackFrame + 6 + c);
+      dq[c] = _mm256_sub_ps(q[c], _mm256_loadu_ps(tr.q[c].data() + k));
+      su_last[c] = _mm256_loadu_ps(tr.step[c].data() + k);
+      sv_last[c] = _mm256_loadu_ps(tr.step[3 + c].data() + k);
     }
     __m256 pu = _mm256_blendv_ps(
-        bu, _mm256_add_ps(field8(tracks_.data(), kk, kTrackFoot), dot8(su_last, dq)), tracked);
+        bu, _mm256_add_ps(_mm256_loadu_ps(tr.foot[0].data() + k), dot8(su_last, dq)), tracked);
     __m256 pv = _mm256_blendv_ps(
-        bv, _mm256_add_ps(field8(tracks_.data(), kk, kTrackFoot + 1), dot8(sv_last, dq)), tracked);
+        bv, _mm256_add_ps(_mm256_loadu_ps(tr.foot[1].data() + k), dot8(sv_last, dq)), tracked);
     // Gauss-Newton, as foot_point().
     __m256 frame[9];
     for (__m256& c : frame) c = _mm256_setzero_ps();
@@ -395,34 +394,31 @@ PERSONA_AVX2 void DeformationTransfer::magnitudes_avx2(const cv::Mat3f& delta, i
       rel[c] = _mm256_sub_ps(_mm256_add_ps(foot[c], off3[c]), field8(P, pix, c));
     }
     const __m256 f = _mm256_mul_ps(dot8(dir, rel), to_px);
-    // Out, a lane at a time (AVX2 has no scatter).
-    alignas(32) float fs[8], ds[3][8], pus[8], pvs[8], qs[3][8], frs[9][8], ok[8];
+    // The tracks as vectors (a lane without motion is marked untracked: the rest of its
+    // track is never read); f and the direction a lane at a time (AVX2 has no scatter).
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(tr.tracked.data() + k),
+                        _mm256_and_si256(_mm256_castps_si256(valid), _mm256_set1_epi32(1)));
+    _mm256_storeu_ps(tr.foot[0].data() + k, pu);
+    _mm256_storeu_ps(tr.foot[1].data() + k, pv);
+    for (int c = 0; c < 3; ++c) _mm256_storeu_ps(tr.q[c].data() + k, q[c]);
+    for (int c = 0; c < 6; ++c) _mm256_storeu_ps(tr.step[c].data() + k, frame[3 + c]);
+    alignas(32) float fs[8], ds[3][8], ok[8];
     alignas(32) int ix[8];
     _mm256_store_ps(fs, f);
-    _mm256_store_ps(pus, pu);
-    _mm256_store_ps(pvs, pv);
     _mm256_store_ps(ok, valid);
     _mm256_store_si256(reinterpret_cast<__m256i*>(ix), pix);
-    for (int c = 0; c < 3; ++c) _mm256_store_ps(ds[c], dir[c]), _mm256_store_ps(qs[c], q[c]);
-    for (int c = 0; c < 9; ++c) _mm256_store_ps(frs[c], frame[c]);
+    for (int c = 0; c < 3; ++c) _mm256_store_ps(ds[c], dir[c]);
     float* raw = raw_[0];
     cv::Vec3f* dir_out = direction_[0];
     for (int j = 0; j < 8; ++j) {
-      FootTrack& track = tracks_[k + j];
       const int i = ix[j];
       if (ok[j] == 0) {
         raw[i] = 0;
         dir_out[i] = {0, 0, 0};
-        track.tracked = 0;
-        continue;
+      } else {
+        raw[i] = fs[j];
+        dir_out[i] = {ds[0][j], ds[1][j], ds[2][j]};
       }
-      raw[i] = fs[j];
-      dir_out[i] = {ds[0][j], ds[1][j], ds[2][j]};
-      track.tracked = 1;
-      track.foot = {pus[j], pvs[j]};
-      for (int c = 0; c < 3; ++c) track.q[c] = qs[c][j];
-      float* fr = reinterpret_cast<float*>(&track.frame);
-      for (int c = 0; c < 9; ++c) fr[c] = frs[c][j];
     }
   }
   magnitudes(delta, k, end);

@@ -87,26 +87,26 @@ class DeformationTransfer {
   GridSurface driver_, puppet_;
   GridCorrespondence corr_;
   TransferParams params_;
-  // Fixed per pair, for each puppet mask pixel x' (row-major index `pixels_[k]`): the tap
-  // of its driver position B(x') and the driver's mean mesh there.
+  // Fixed per pair, for each puppet mask pixel x' (row-major index `pixels_[k]`), planar:
+  // its driver position B(x') (u, v: on the driver grid, clamped to it) and the driver's
+  // mean mesh there.
   std::vector<int> pixels_;
-  std::vector<BilinearTap> taps_;
-  std::vector<cv::Vec3f> driver_at_;
+  std::vector<float> driver_pos_[2], driver_at_[3];
   // On the driver grid, what the loop reads at a foot point, packed: the puppet's point
   // and normal at F (composed once per pair) and the driver's normal.
   struct AtFoot {
     float puppet_point[3], puppet_normal[3], driver_normal[3];
   };
   std::vector<AtFoot> at_foot_;
-  // Per mask pixel, the last frame's foot point (driver grid), q and the surface frame GN
-  // ended with: where this frame's search starts.
-  struct FootTrack {
-    int tracked = 0;  // an int: the vector path gathers it
-    cv::Point2f foot;
-    float q[3];
-    SurfaceFrame frame;
+  // Per mask pixel k, the last frame's foot point (driver grid), q and the rows of the
+  // surface frame GN ended with (step_u, then step_v): where this frame's search starts.
+  // Planar, so that the vector path loads and stores eight pixels' worth at once (gathered
+  // from an array of structs, they cost a fifth of the loop). Read only where tracked.
+  struct FootTracks {
+    std::vector<int> tracked;
+    std::vector<float> foot[2], q[3], step[6];
   };
-  std::vector<FootTrack> tracks_;
+  FootTracks tracks_;
   bool simd_ = simd_available();
   RofState rof_;
   cv::Mat1f raw_;
