@@ -118,8 +118,8 @@ inline BilinearTap foot_point(const GridSurface& s, const float* q, cv::Point2f&
       // face); the offset is read at the new position, so q = M(p) + offset stays exact.
       p += cv::Point2f(su, sv);
       const BilinearTap t = bilinear_tap(size, size.width, p);
-      const Float3 at = bilinear_packed(float3s(s.points), t);
-      for (int c = 0; c < 3; ++c) offset[c] = q[c] - at.v[c];
+      const SurfaceFrame at = bilinear_packed(frames, t);
+      for (int c = 0; c < 3; ++c) offset[c] = q[c] - at.point[c];
       return t;
     }
     // A step of a few pixels at most: the motion of a face between frames is local.
@@ -260,14 +260,16 @@ PERSONA_AVX2 inline Taps8 taps8(cv::Size size, int stride, __m256 u, __m256 v) {
           _mm256_mul_ps(fx, fy)};
 }
 
-// The bilinear lookup of the N packed floats of T at eight taps: out[c] for c < N.
-template <class T>
+// The bilinear lookup of the first `Count` of the N packed floats of T at eight taps:
+// out[c] for c < Count.
+template <class T, int Count = sizeof(T) / sizeof(float)>
 PERSONA_AVX2 inline void bilinear8(const T* data, int stride, const Taps8& t, __m256* out) {
   constexpr int N = sizeof(T) / sizeof(float);
+  static_assert(Count <= N);
   const float* f = reinterpret_cast<const float*>(data);
   const __m256i a = _mm256_mullo_epi32(t.offset, _mm256_set1_epi32(N));
   const __m256i b = _mm256_add_epi32(a, _mm256_set1_epi32(stride * N));
-  for (int c = 0; c < N; ++c) {
+  for (int c = 0; c < Count; ++c) {
     __m256 r = _mm256_mul_ps(t.w00, _mm256_i32gather_ps(f + c, a, 4));
     r = _mm256_fmadd_ps(t.w01, _mm256_i32gather_ps(f + N + c, a, 4), r);
     r = _mm256_fmadd_ps(t.w10, _mm256_i32gather_ps(f + c, b, 4), r);
@@ -303,7 +305,6 @@ PERSONA_AVX2 void DeformationTransfer::magnitudes_avx2(const cv::Mat3f& delta, i
   const int W = dsize.width;
   const Float3* D = float3s(delta);
   const SurfaceFrame* frames = driver_.frames.data();
-  const Float3* points = float3s(driver_.points);
   const Float3* P = float3s(puppet_.points);
   FootTracks& tr = tracks_;
   const __m256 to_px = _mm256_set1_ps(static_cast<float>(params_.px_per_cm));
@@ -366,7 +367,9 @@ PERSONA_AVX2 void DeformationTransfer::magnitudes_avx2(const cv::Mat3f& delta, i
     // At the foot: the offset, the puppet's point and normal at F, the driver's normal.
     const Taps8 tf = taps8(dsize, W, pu, pv);
     __m256 at[3], foot[9];
-    bilinear8(points, W, tf, at);
+    // The surface point from the frames, whose cache lines the last Gauss-Newton step
+    // has just read (a separate table of points would be one more to miss).
+    bilinear8<SurfaceFrame, 3>(frames, W, tf, at);
     bilinear8(at_foot_.data(), W, tf, foot);
     __m256 off3[3];
     for (int c = 0; c < 3; ++c) off3[c] = _mm256_sub_ps(q[c], at[c]);
