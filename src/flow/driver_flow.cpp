@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <cassert>
 #include <cmath>
-#include <stdexcept>
 
 #include <Eigen/Dense>
 #include <opencv2/imgproc.hpp>

@@ -75,9 +75,14 @@ std::vector<cv::Mat1f> visibility_pyramid(const cv::Mat1b& visible, int levels, 
   return gaussian_levels(g, levels);
 }
 
-// Photo i seen from the target grid in one resampling: at target pixel y, its frontalized
-// image (BGR) and visibility (the fourth channel, 0 beyond the image) at
-// to_frontal(to_mean(y)), both maps and the image read bilinearly.
+// The detail factor (L^i)^alpha of eq. 3, from a band's response L^i.
+cv::Mat1f detail_weight(const cv::Mat1f& response, double alpha) {
+  if (alpha == 1) return response;
+  cv::Mat1f out;
+  cv::pow(response, alpha, out);
+  return out;
+}
+
 // Photo i seen from the target grid in one resampling: at target pixel y, its frontalized
 // image (BGR) and visibility (the fourth channel, 0-1) at to_frontal(to_mean(y)). The
 // composed map is smooth, so it is composed on a lattice of every other pixel (`to_mean`
@@ -257,15 +262,8 @@ ExpressionTexture::ExpressionTexture(const PersonaModel& model, const TexturePar
         pyramid = one.pyramids[0];
         visibility = visibility_pyramid(photo.visible, L, params.visibility_erode_px);
         response.resize(L);
-        for (int l = 1; l < L; ++l) {
-          if (params.weights.alpha == 1)
-            response[l] = one.responses[0][l].mul(visibility[l]);
-          else {
-            cv::Mat1f a;
-            cv::pow(one.responses[0][l], params.weights.alpha, a);
-            response[l] = a.mul(visibility[l]);
-          }
-        }
+        for (int l = 1; l < L; ++l)
+          response[l] = detail_weight(one.responses[0][l], params.weights.alpha).mul(visibility[l]);
         if (!expression) {
           bands_[i].resize(L);
           for (int l = 1; l < L; ++l)
@@ -370,11 +368,9 @@ void ExpressionTexture::warp_photo(int i, const cv::Mat2f& to_mean_coarse, std::
   const BlendBank one = make_blend_bank({photo}, L);
   const std::vector<cv::Mat1f> vis = gaussian_levels(visibility, L);
   bands.resize(L);
-  for (int l = 1; l < L; ++l) {
-    cv::Mat1f response = one.responses[0][l];
-    if (params_.weights.alpha != 1) cv::pow(response, params_.weights.alpha, response);
-    fill_band(l, response, vis[l], one.pyramids[0][l], bands[l]);
-  }
+  for (int l = 1; l < L; ++l)
+    fill_band(l, detail_weight(one.responses[0][l], params_.weights.alpha), vis[l],
+              one.pyramids[0][l], bands[l]);
 }
 
 void ExpressionTexture::blend_level(int l, float cu, const float* U,
@@ -493,6 +489,7 @@ void ExpressionTexture::fill_mouth(const std::vector<cv::Point2f>& target49,
   // The inner-lip polygon of the target (iBUG 61-63, 65-67; 60 and 64 are not fiducials),
   // feathered: there the texture is the expression term alone, the K photos most like the
   // target, whose mouths are open as far: the uniform term's mean mouth is closed lips.
+  if (k.empty() || !(k[0] > 0)) return;  // no photo has an expression weight
   static constexpr int kInnerLip[] = {43, 44, 45, 46, 47, 48};
   constexpr int kShift = 3;
   std::vector<cv::Point> poly;
@@ -511,7 +508,6 @@ void ExpressionTexture::fill_mouth(const std::vector<cv::Point2f>& target49,
   cv::Mat1f mask(box.size(), 0.f);
   cv::fillPoly(mask, std::vector<std::vector<cv::Point>>{poly}, 1.0, cv::LINE_AA, kShift);
   cv::GaussianBlur(mask, mask, {0, 0}, params_.mouth_feather_px, 0, cv::BORDER_CONSTANT);
-  if (k.empty() || !(k[0] > 0)) return;  // no photo has an expression weight
   const double top = k[0];
   for (int y = 0; y < box.height; ++y)
     for (int x = 0; x < box.width; ++x) {
