@@ -135,8 +135,8 @@ TEST_CASE(
   INFO("mouth PSNR " << at(expression, "mouth_psnr") << " vs neutral " << at(neutral, "mouth_psnr")
                      << " dB, SSIM " << at(expression, "mouth_ssim") << " vs "
                      << at(neutral, "mouth_ssim"));
-  // Measured: 23.704 against 23.697 dB, SSIM 0.7518 against 0.7486; run to run the figures
-  // move by about 0.002 dB. Held out the same way, clip05 gives 20.83 against 20.52 dB
+  // Measured: 23.701-23.704 against 23.697 dB, SSIM 0.7518 against 0.7486; run to run they
+  // move by about 0.003 dB. Held out the same way, clip05 gives 20.83 against 20.52 dB
   // (SSIM 0.660 against 0.650) and clip12 20.97 against 20.92 (0.631 against 0.629).
   CHECK(at(expression, "mouth_psnr") > at(neutral, "mouth_psnr"));
   CHECK(at(expression, "mouth_ssim") > at(neutral, "mouth_ssim"));
