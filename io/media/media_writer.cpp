@@ -81,6 +81,7 @@ AVPixelFormat choose_pixel_format(const AVCodec& c, const OutputVideo& v, const 
 struct MediaWriter::Impl {
   std::string url;
   std::optional<AtomicFile> file;  // plain files only: pipes and URLs are written directly
+  std::int64_t video_frames = 0;   // given to write_video
   AVFormatContext* oc = nullptr;
   CodecContextPtr enc;
   AVStream* video_out = nullptr;
@@ -222,6 +223,7 @@ void MediaWriter::write_video(const cv::Mat& bgr, std::int64_t pts) {
   m.from_bgr->convert(bgr, *m.frame);
   m.frame->pts = pts;
   m.encode(m.frame.get());
+  ++m.video_frames;
 }
 
 void MediaWriter::write_audio(const AVPacket& packet) {
@@ -236,8 +238,9 @@ void MediaWriter::write_audio(const AVPacket& packet) {
   }
 }
 
-void MediaWriter::finish() {
+bool MediaWriter::finish() {
   Impl& m = *impl_;
+  if (m.file && m.video_frames == 0) return false;  // the temporary goes with the writer
   m.encode(nullptr);
   for (Impl::Audio& a : m.audio)
     if (a.transcoder)
@@ -249,6 +252,7 @@ void MediaWriter::finish() {
   }
   if (!(m.oc->oformat->flags & AVFMT_NOFILE)) avio_closep(&m.oc->pb);
   if (m.file) m.file->commit();
+  return true;
 }
 
 std::string MediaWriter::description() const {

@@ -52,8 +52,10 @@ class MediaWriter {
   /// Copies (or re-encodes) a packet of one of the `audio` streams. Safe to call from
   /// another thread than write_video (the muxer is locked), but from one thread only.
   void write_audio(const AVPacket& packet);
-  /// Drains the encoder, writes the trailer and gives the file its final name.
-  void finish();
+  /// Drains the encoder, writes the trailer and gives the file its final name; returns
+  /// false, leaving whatever the name held, for a file that got no video frame (it would
+  /// not play: a run stopped before its first frame).
+  bool finish();
 
   /// What is written: "matroska / libx264 yuv420p" (for logs).
   std::string description() const;

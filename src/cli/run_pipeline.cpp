@@ -176,9 +176,8 @@ struct Sink {
     if (device) return [this](const FrameRecord& r) { device->write(r.image); };
     return [this](const FrameRecord& r) { writer->write_video(r.image, r.pts); };
   }
-  void finish() {
-    if (writer) writer->finish();
-  }
+  /// False when the output got no frame and was left as it was.
+  bool finish() { return !writer || writer->finish(); }
 };
 
 // "frames 120 in / 118 out / 2 dropped, 29.8 fps" on a terminal, twice a second.
@@ -263,8 +262,9 @@ void run_pipeline(const RunOptions& o) {
   }
   status.finish();
   // Whatever ended the run, the frames that made it out form a finished, playable file.
+  bool written = true;
   try {
-    sink.finish();
+    written = sink.finish();
   } catch (...) {
     if (!error) error = std::current_exception();
   }
@@ -275,10 +275,14 @@ void run_pipeline(const RunOptions& o) {
     if (!f) throw std::runtime_error(o.stats + ": cannot write the statistics");
   }
   const bool closed = preview && preview->closed();
-  const char* why = stop     ? "stopped by signal; output finalised\n"
-                    : closed ? "stopped: the preview was closed; output finalised\n"
+  std::string why = stop     ? "stopped by signal; "
+                    : closed ? "stopped: the preview was closed; "
                              : "";
-  std::fprintf(stderr, "%s%s", why, stats.summary().c_str());
+  if (!written)
+    why += "no frame was written: " + o.output + " left as it was\n";
+  else if (!why.empty())
+    why += "output finalised\n";
+  std::fprintf(stderr, "%s%s", why.c_str(), stats.summary().c_str());
   if (error) std::rethrow_exception(error);
 }
 

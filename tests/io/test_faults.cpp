@@ -144,8 +144,17 @@ TEST_CASE("faults: signals: a playable output or the old file, never a partial o
     const std::string clip = make_clip(dir, 20);
     REQUIRE(sh(start(clip, out, err, slow + " --stats '" + stats + "'") + wait_for_output(out) +
                "kill -TERM $pid; wait $pid") == 0);
-    INFO(file_bytes(err));
-    REQUIRE(file_bytes(err).rfind("stopped by signal; output finalised\n", 0) == 0);
+    const std::string said = file_bytes(err);
+    INFO(said);
+    REQUIRE(said.rfind("stopped by signal; ", 0) == 0);
+    if (said.find("no frame was written: " + out + " left as it was\n") != std::string::npos) {
+      // The signal came before the first frame was encoded (a slow, sanitized build): there
+      // is nothing to finalise, and the old file stays.
+      REQUIRE(file_bytes(out) == old);
+      REQUIRE(!has_temp_files(dir.path));
+      return;
+    }
+    REQUIRE(said.rfind("stopped by signal; output finalised\n", 0) == 0);
     const auto frames = video_pts(out).size();
     REQUIRE(frames < 500);
     REQUIRE(read_json(stats)["frames_in"] == frames);
