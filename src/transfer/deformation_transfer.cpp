@@ -437,11 +437,15 @@ void DeformationTransfer::magnitudes_avx2(const cv::Mat3f& delta, int begin, int
 
 const cv::Mat3f& DeformationTransfer::process(const cv::Mat3f& delta) {
   assert(delta.size() == driver_.points.size() && delta.isContinuous());
-  cv::parallel_for_(cv::Range(0, static_cast<int>(pixels_.size())), [&](const cv::Range& r) {
+  // In blocks of eight pixels, so that a pixel takes the same path (vector or tail) however
+  // the threads split the work: the two differ in the last bits (FMA), and a run must not.
+  const int n = static_cast<int>(pixels_.size());
+  cv::parallel_for_(cv::Range(0, (n + 7) / 8), [&](const cv::Range& r) {
+    const int begin = 8 * r.start, end = std::min(n, 8 * r.end);
     if (simd_)
-      magnitudes_avx2(delta, r.start, r.end);
+      magnitudes_avx2(delta, begin, end);
     else
-      magnitudes(delta, r.start, r.end);
+      magnitudes(delta, begin, end);
   });
   const float to_px = static_cast<float>(params_.px_per_cm);
   const cv::Mat1f& f = rof_huber(raw_, puppet_.mask, params_.rof, rof_);

@@ -6,6 +6,9 @@
 
 #include <filesystem>
 #include <fstream>
+#include <iterator>
+#include <string>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
@@ -113,6 +116,26 @@ TEST_CASE(
   CHECK(figure(j, "pose", "median_deg") < 5);
   CHECK(figure(j, "identity", "puppet_share") >= 0.9);
   CHECK(figure(j, "stability", "ratio") <= 1.5);
+}
+
+TEST_CASE("run: the same input gives the same video to the byte, however the threads ran",
+          "[integration][run_composite]") {
+  // The stages run on parallel threads, and their parallel loops split the work by timing: a
+  // result that depended on the split (a pixel on a vector path in one run and on the scalar
+  // tail in the next) would differ from run to run, and be carried on by the warm starts.
+  TempDir dir("determinism");
+  const std::string models = " --puppet " + (kModels / "obama.persona").string() +
+                             " --driver-model " + (kModels / "aoc.persona").string();
+  std::vector<std::string> bytes;
+  for (const char* name : {"first.mp4", "second.mp4"}) {
+    const auto r = run_command(persona_cmd("run -i " + kClip + " -o " + dir / name + models));
+    INFO(r.output);
+    REQUIRE(r.exit_code == 0);
+    std::ifstream f(dir / name, std::ios::binary);
+    bytes.emplace_back(std::istreambuf_iterator<char>(f), std::istreambuf_iterator<char>());
+  }
+  CHECK(bytes[0].size() > 100000);
+  CHECK(bytes[0] == bytes[1]);
 }
 
 TEST_CASE(
