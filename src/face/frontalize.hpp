@@ -47,10 +47,12 @@ struct Frontalization {
 
 /// The frontal warp of a photo taken by `camera` at `pose`: the map grid -> photo pixel through
 /// the shape's depth, and the visibility of each grid pixel (facing the camera, not hidden
-/// behind another part of the face, inside the photo).
+/// behind another part of the face, inside the photo). `simd`: eight points at a time where
+/// the CPU has AVX2 (off: the generic loop, for tests; the two agree to the bit).
 void frontal_map(const Pose& pose, const Camera& camera, cv::Size image_size,
                  const FrontalizationShape& shape, const CanonicalGrid& grid,
-                 const FrontalizeParams& params, cv::Mat2f& map, cv::Mat1b& visible);
+                 const FrontalizeParams& params, cv::Mat2f& map, cv::Mat1b& visible,
+                 bool simd = true);
 
 /// Frontalizes a photo of `image_size` (the camera is derived from it; the photo may be
 /// cropped later, the map is in full-photo pixels) with its 68 landmarks.

@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cassert>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 
 #include <Eigen/Dense>
 #include <opencv2/imgproc.hpp>
@@ -143,20 +145,154 @@ cv::Mat1f relight(const cv::Mat1f& frontal, const cv::Mat1b& visible, const Pers
   return out;
 }
 
-cv::Mat3f lift_flow(const cv::Mat2f& flow, const cv::Mat1f& depth, const CanonicalGrid& grid) {
+namespace {
+
+// Pixels [begin, end) of grid row v of lift_flow(); `d` the row's output (3 floats a pixel).
+void lift_row(const cv::Vec2f* flow, const cv::Mat1f& depth, int v, int begin, int end, float inv,
+              float* d) {
+  const int stride = static_cast<int>(depth.step1());
+  for (int u = begin; u < end; ++u) {
+    const cv::Vec2f f = flow[u];
+    const float to =
+        bilinear(depth[0], bilinear_tap(depth.size(), stride, cv::Point2f(u + f[0], v + f[1])));
+    d[3 * u] = f[0] * inv;
+    d[3 * u + 1] = -f[1] * inv;
+    d[3 * u + 2] = to - depth(v, u);
+  }
+}
+
+#if PERSONA_X86_INTRINSICS
+// The eight x and the eight y of eight interleaved (x, y) pairs.
+PERSONA_AVX2_EXACT inline void deinterleave8(const float* xy, __m256& x, __m256& y) {
+  const __m256 a = _mm256_loadu_ps(xy), b = _mm256_loadu_ps(xy + 8);
+  x = _mm256_castpd_ps(
+      _mm256_permute4x64_pd(_mm256_castps_pd(_mm256_shuffle_ps(a, b, 0x88)), 0xD8));
+  y = _mm256_castpd_ps(
+      _mm256_permute4x64_pd(_mm256_castps_pd(_mm256_shuffle_ps(a, b, 0xDD)), 0xD8));
+}
+
+// lift_row() eight pixels at a time, in its arithmetic and order (bit-identical).
+PERSONA_AVX2_EXACT void lift_row_avx2(const cv::Vec2f* flow, const cv::Mat1f& depth, int v,
+                                      int begin, int end, float inv, float* d) {
+  const int stride = static_cast<int>(depth.step1());
+  const float* z = depth[0];
+  const __m256 hi_x = _mm256_set1_ps(depth.cols - 1.001f),
+               hi_y = _mm256_set1_ps(depth.rows - 1.001f);
+  const __m256 zero = _mm256_setzero_ps(), one = _mm256_set1_ps(1.f),
+               row = _mm256_set1_ps(float(v));
+  const __m256 scale = _mm256_set1_ps(inv), sign = _mm256_set1_ps(-0.f);
+  const __m256i lanes = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+  int u = begin;
+  for (; u + 8 <= end; u += 8) {
+    __m256 fx, fy;
+    deinterleave8(flow[u].val, fx, fy);
+    const __m256 col = _mm256_cvtepi32_ps(_mm256_add_epi32(_mm256_set1_epi32(u), lanes));
+    const __m256 x = _mm256_min_ps(_mm256_max_ps(_mm256_add_ps(col, fx), zero), hi_x);
+    const __m256 y = _mm256_min_ps(_mm256_max_ps(_mm256_add_ps(row, fy), zero), hi_y);
+    const __m256i x0 = _mm256_cvttps_epi32(x), y0 = _mm256_cvttps_epi32(y);
+    const __m256 ax = _mm256_sub_ps(x, _mm256_cvtepi32_ps(x0));
+    const __m256 ay = _mm256_sub_ps(y, _mm256_cvtepi32_ps(y0));
+    const __m256i at = _mm256_add_epi32(_mm256_mullo_epi32(y0, _mm256_set1_epi32(stride)), x0);
+    const __m256 gx = _mm256_sub_ps(one, ax), gy = _mm256_sub_ps(one, ay);
+    const __m256 top = _mm256_add_ps(_mm256_mul_ps(gx, _mm256_i32gather_ps(z, at, 4)),
+                                     _mm256_mul_ps(ax, _mm256_i32gather_ps(z + 1, at, 4)));
+    const __m256 bottom =
+        _mm256_add_ps(_mm256_mul_ps(gx, _mm256_i32gather_ps(z + stride, at, 4)),
+                      _mm256_mul_ps(ax, _mm256_i32gather_ps(z + stride + 1, at, 4)));
+    const __m256 to = _mm256_add_ps(_mm256_mul_ps(gy, top), _mm256_mul_ps(ay, bottom));
+    alignas(32) float out[3][8];
+    _mm256_store_ps(out[0], _mm256_mul_ps(fx, scale));
+    _mm256_store_ps(out[1], _mm256_mul_ps(_mm256_xor_ps(fy, sign), scale));
+    _mm256_store_ps(out[2], _mm256_sub_ps(to, _mm256_loadu_ps(depth[v] + u)));
+    for (int j = 0; j < 8; ++j)
+      for (int c = 0; c < 3; ++c) d[3 * (u + j) + c] = out[c][j];
+  }
+  lift_row(flow, depth, v, u, end, inv, d);
+}
+#endif
+
+}  // namespace
+
+cv::Mat3f lift_flow(const cv::Mat2f& flow, const cv::Mat1f& depth, const CanonicalGrid& grid,
+                    bool simd) {
   // grid.point(u + fx, v + fy, depth there) - grid.point(u, v, depth here), term by term:
   // the grid's x and y are linear in u and v.
+  assert(flow.size() == depth.size());
   const float inv = static_cast<float>(1 / grid.px_per_cm);
-  const int stride = static_cast<int>(depth.step1());
   cv::Mat3f delta(flow.size());
-  for (int v = 0; v < flow.rows; ++v)
-    for (int u = 0; u < flow.cols; ++u) {
-      const cv::Vec2f f = flow(v, u);
-      const float to =
-          bilinear(depth[0], bilinear_tap(depth.size(), stride, cv::Point2f(u + f[0], v + f[1])));
-      delta(v, u) = {f[0] * inv, -f[1] * inv, to - depth(v, u)};
-    }
+#if PERSONA_X86_INTRINSICS
+  static const bool avx2 = cpu_has_avx2_fma();
+  auto* const row = simd && avx2 ? lift_row_avx2 : lift_row;
+#else
+  (void)simd;
+  auto* const row = lift_row;
+#endif
+  for (int v = 0; v < flow.rows; ++v) row(flow[v], depth, v, 0, flow.cols, inv, delta[v][0].val);
   return delta;
+}
+
+namespace {
+
+// Pixels [begin, end) of limit_refinement(), as interleaved (x, y) floats.
+void limit_pixels(float* f, const float* init, const uchar* visible, const float* weight, int begin,
+                  int end, float cap) {
+  for (int i = begin; i < end; ++i) {
+    cv::Vec2f d = visible[i] ? cv::Vec2f(f[2 * i] - init[2 * i], f[2 * i + 1] - init[2 * i + 1])
+                             : cv::Vec2f(0, 0);
+    const float len = std::sqrt(d[0] * d[0] + d[1] * d[1]);
+    if (len > cap) d *= cap / len;
+    f[2 * i] = init[2 * i] + weight[i] * d[0];
+    f[2 * i + 1] = init[2 * i + 1] + weight[i] * d[1];
+  }
+}
+
+#if PERSONA_X86_INTRINSICS
+// limit_pixels() four pixels (eight floats) at a time, in its arithmetic (bit-identical): a
+// pixel's length and weight fill both of its lanes.
+PERSONA_AVX2_EXACT void limit_pixels_avx2(float* f, const float* init, const uchar* visible,
+                                          const float* weight, int begin, int end, float cap) {
+  const __m256 limit = _mm256_set1_ps(cap);
+  const __m256i pairs = _mm256_setr_epi32(0, 0, 1, 1, 2, 2, 3, 3);
+  int i = begin;
+  for (; i + 4 <= end; i += 4) {
+    std::uint32_t seen4;
+    std::memcpy(&seen4, visible + i, 4);
+    const __m256i seen = _mm256_cmpgt_epi32(
+        _mm256_permutevar8x32_epi32(_mm256_cvtepu8_epi32(_mm_cvtsi32_si128(int(seen4))), pairs),
+        _mm256_setzero_si256());
+    const __m256 start = _mm256_loadu_ps(init + 2 * i);
+    const __m256 d =
+        _mm256_and_ps(_mm256_castsi256_ps(seen), _mm256_sub_ps(_mm256_loadu_ps(f + 2 * i), start));
+    const __m256 sq = _mm256_mul_ps(d, d);
+    // x^2 + y^2 in both lanes of a pixel (the sum is the same either way round).
+    const __m256 len = _mm256_sqrt_ps(_mm256_add_ps(sq, _mm256_permute_ps(sq, 0xB1)));
+    const __m256 capped = _mm256_mul_ps(d, _mm256_div_ps(limit, len));
+    const __m256 kept = _mm256_blendv_ps(d, capped, _mm256_cmp_ps(len, limit, _CMP_GT_OQ));
+    const __m256 w = _mm256_castsi256_ps(_mm256_permutevar8x32_epi32(
+        _mm256_castps_si256(_mm256_castps128_ps256(_mm_loadu_ps(weight + i))), pairs));
+    _mm256_storeu_ps(f + 2 * i, _mm256_add_ps(start, _mm256_mul_ps(w, kept)));
+  }
+  limit_pixels(f, init, visible, weight, i, end, cap);
+}
+#endif
+
+}  // namespace
+
+void limit_refinement(cv::Mat2f& flow, const cv::Mat2f& init, const cv::Mat1b& visible,
+                      const cv::Mat1f& weight, float max_px, bool simd) {
+  assert(flow.isContinuous() && init.isContinuous() && visible.isContinuous() &&
+         weight.isContinuous());
+  assert(init.size() == flow.size() && visible.size() == flow.size() &&
+         weight.size() == flow.size());
+#if PERSONA_X86_INTRINSICS
+  static const bool avx2 = cpu_has_avx2_fma();
+  auto* const run = simd && avx2 ? limit_pixels_avx2 : limit_pixels;
+#else
+  (void)simd;
+  auto* const run = limit_pixels;
+#endif
+  run(flow[0][0].val, init[0][0].val, visible[0], weight[0], 0, static_cast<int>(flow.total()),
+      max_px);
 }
 
 DriverFlow::DriverFlow(const PersonaModel& driver, const DriverFlowParams& params)
@@ -198,15 +334,7 @@ cv::Mat2f DriverFlow::flow(const cv::Mat1f& frontal, const cv::Mat1b& visible,
     cv::resize(flow_small_, f, init.size(), 0, 0, cv::INTER_LINEAR);
     cv::multiply(f, cv::Scalar(1 / sx, 1 / sy), f);
   }
-  // Where the frame did not see the face, only the fiducials know: keep the initial flow.
-  const float cap = static_cast<float>(params_.max_refinement_px);
-  for (int y = 0; y < f.rows; ++y)
-    for (int x = 0; x < f.cols; ++x) {
-      cv::Vec2f d = visible(y, x) ? f(y, x) - init(y, x) : cv::Vec2f(0, 0);
-      const float len = std::sqrt(d.dot(d));
-      if (len > cap) d *= cap / len;
-      f(y, x) = init(y, x) + weight_(y, x) * d;
-    }
+  limit_refinement(f, init, visible, weight_, static_cast<float>(params_.max_refinement_px));
   return f;
 }
 

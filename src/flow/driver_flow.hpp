@@ -37,8 +37,16 @@ cv::Mat1f relight(const cv::Mat1f& frontal, const cv::Mat1b& visible, const Pers
                   bool simd = true);
 
 /// 3-D translation field of a grid flow on a mean shape: the surface point at x + w(x)
-/// minus the one at x (cm).
-cv::Mat3f lift_flow(const cv::Mat2f& flow, const cv::Mat1f& depth, const CanonicalGrid& grid);
+/// minus the one at x (cm). `simd`: eight pixels at a time where the CPU has AVX2 (off: the
+/// generic loop, for tests; the two agree to the bit).
+cv::Mat3f lift_flow(const cv::Mat2f& flow, const cv::Mat1f& depth, const CanonicalGrid& grid,
+                    bool simd = true);
+
+/// The dense flow kept within `max_px` of the initial flow, and faded to it outside the face:
+/// flow = init + weight (flow - init), the departure capped in length and zero where the
+/// frame did not see the face (only the fiducials know there). `simd` as lift_flow's.
+void limit_refinement(cv::Mat2f& flow, const cv::Mat2f& init, const cv::Mat1b& visible,
+                      const cv::Mat1f& weight, float max_px, bool simd = true);
 
 class DriverFlow {
  public:

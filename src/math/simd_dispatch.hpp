@@ -15,6 +15,9 @@
 #include <immintrin.h>
 #define PERSONA_X86_INTRINSICS 1
 #define PERSONA_AVX2 __attribute__((target("avx2,fma")))
+// AVX2 without FMA, for kernels that must give their generic loop's results to the bit: with
+// no FMA in the target the compiler cannot fuse a multiply and an add (with it, it may).
+#define PERSONA_AVX2_EXACT __attribute__((target("avx2")))
 namespace persona {
 inline bool cpu_has_avx2_fma() {
   __builtin_cpu_init();

@@ -207,7 +207,8 @@ cv::Mat2f ThinPlateSpline::map(cv::Size size, int step) const {
   });
   if (step == 1) return exact;
 
-  // Bilinear between the nodes: each pixel's cell and weight, per column and per row.
+  // Bilinear between the nodes: first along each node row to every column (once per node
+  // row, not per pixel row), then between the two node rows around each pixel row.
   std::vector<int> cell_x(size.width);
   std::vector<float> wx1(size.width);
   for (int x = 0, c = 0; x < size.width; ++x) {
@@ -215,23 +216,25 @@ cv::Mat2f ThinPlateSpline::map(cv::Size size, int step) const {
     cell_x[x] = c;
     wx1[x] = float(x - nx[c]) / float(nx[c + 1] - nx[c]);
   }
-  cv::Mat2f out(size);
-  cv::parallel_for_(cv::Range(0, size.height), [&](const cv::Range& rows) {
-    int c = 0;
-    for (int y = rows.start; y < rows.end; ++y) {
-      while (c + 2 < exact.rows && ny[c + 1] <= y) ++c;
-      const float wy1 = float(y - ny[c]) / float(ny[c + 1] - ny[c]);
-      const cv::Vec2f *top = exact.ptr<cv::Vec2f>(c), *bottom = exact.ptr<cv::Vec2f>(c + 1);
-      auto* row = out.ptr<cv::Vec2f>(y);
-      for (int x = 0; x < size.width; ++x) {
-        const int i = cell_x[x];
-        const float a = wx1[x];
-        const cv::Vec2f t = (1 - a) * top[i] + a * top[i + 1];
-        const cv::Vec2f b = (1 - a) * bottom[i] + a * bottom[i + 1];
-        row[x] = (1 - wy1) * t + wy1 * b;
-      }
+  cv::Mat2f across(exact.rows, size.width);
+  for (int j = 0; j < exact.rows; ++j) {
+    const cv::Vec2f* node = exact.ptr<cv::Vec2f>(j);
+    auto* row = across.ptr<cv::Vec2f>(j);
+    for (int x = 0; x < size.width; ++x) {
+      const int i = cell_x[x];
+      const float a = wx1[x];
+      row[x] = (1 - a) * node[i] + a * node[i + 1];
     }
-  });
+  }
+  cv::Mat2f out(size);
+  const int n2 = 2 * size.width;
+  for (int y = 0, c = 0; y < size.height; ++y) {
+    while (c + 2 < exact.rows && ny[c + 1] <= y) ++c;
+    const float wy = float(y - ny[c]) / float(ny[c + 1] - ny[c]);
+    const float *top = across.ptr<float>(c), *bottom = across.ptr<float>(c + 1);
+    float* row = out.ptr<float>(y);
+    for (int i = 0; i < n2; ++i) row[i] = (1 - wy) * top[i] + wy * bottom[i];
+  }
   return out;
 }
 

@@ -277,6 +277,54 @@ PERSONA_AVX2 inline void bilinear8(const T* data, int stride, const Taps8& t, __
   }
 }
 
+// r[j] holds lane j's eight values; afterwards r[c] holds value c of the eight lanes.
+PERSONA_AVX2 inline void transpose8(__m256* r) {
+  __m256 t[8], u[8];
+  for (int i = 0; i < 8; i += 2) {
+    t[i] = _mm256_unpacklo_ps(r[i], r[i + 1]);
+    t[i + 1] = _mm256_unpackhi_ps(r[i], r[i + 1]);
+  }
+  for (int i = 0; i < 8; i += 4) {
+    u[i] = _mm256_shuffle_ps(t[i], t[i + 2], 0x44);
+    u[i + 1] = _mm256_shuffle_ps(t[i], t[i + 2], 0xEE);
+    u[i + 2] = _mm256_shuffle_ps(t[i + 1], t[i + 3], 0x44);
+    u[i + 3] = _mm256_shuffle_ps(t[i + 1], t[i + 3], 0xEE);
+  }
+  for (int i = 0; i < 4; ++i) {
+    r[i] = _mm256_permute2f128_ps(u[i], u[i + 4], 0x20);
+    r[i + 4] = _mm256_permute2f128_ps(u[i], u[i + 4], 0x31);
+  }
+}
+
+// bilinear8() for a struct of nine floats, read a lane at a time: a tap's two neighbours in a
+// row are 18 contiguous floats, so four loads and a transpose do the work of 36 gathers. The
+// same products in the same order: the same values as bilinear8().
+template <class T>
+PERSONA_AVX2 inline void bilinear8_by_lane(const T* data, int stride, const Taps8& t, __m256* out) {
+  constexpr int N = 9;
+  static_assert(sizeof(T) == N * sizeof(float));
+  alignas(32) int at[8];
+  alignas(32) float w[4][8], last[8];
+  _mm256_store_si256(reinterpret_cast<__m256i*>(at), t.offset);
+  _mm256_store_ps(w[0], t.w00);
+  _mm256_store_ps(w[1], t.w01);
+  _mm256_store_ps(w[2], t.w10);
+  _mm256_store_ps(w[3], t.w11);
+  const float* f = reinterpret_cast<const float*>(data);
+  for (int j = 0; j < 8; ++j) {
+    const float* a = f + N * at[j];
+    const float* b = a + N * stride;
+    __m256 r = _mm256_mul_ps(_mm256_broadcast_ss(&w[0][j]), _mm256_loadu_ps(a));
+    r = _mm256_fmadd_ps(_mm256_broadcast_ss(&w[1][j]), _mm256_loadu_ps(a + N), r);
+    r = _mm256_fmadd_ps(_mm256_broadcast_ss(&w[2][j]), _mm256_loadu_ps(b), r);
+    out[j] = _mm256_fmadd_ps(_mm256_broadcast_ss(&w[3][j]), _mm256_loadu_ps(b + N), r);
+    last[j] = std::fma(w[3][j], b[N + 8],
+                       std::fma(w[2][j], b[8], std::fma(w[1][j], a[N + 8], w[0][j] * a[8])));
+  }
+  transpose8(out);
+  out[8] = _mm256_load_ps(last);
+}
+
 PERSONA_AVX2 inline __m256 dot8(const __m256* a, const __m256* b) {
   return _mm256_fmadd_ps(a[0], b[0], _mm256_fmadd_ps(a[1], b[1], _mm256_mul_ps(a[2], b[2])));
 }
@@ -342,7 +390,7 @@ PERSONA_AVX2 void DeformationTransfer::magnitudes_avx2(const cv::Mat3f& delta, i
     __m256 active = valid;
     for (int it = 0; it < 8 && _mm256_movemask_ps(active); ++it) {
       __m256 m[9];
-      bilinear8(frames, W, taps8(dsize, W, pu, pv), m);
+      bilinear8_by_lane(frames, W, taps8(dsize, W, pu, pv), m);
       __m256 r[3];
       for (int c = 0; c < 3; ++c) r[c] = _mm256_sub_ps(q[c], m[c]);
       __m256 su = dot8(m + 3, r), sv = dot8(m + 6, r);
@@ -366,11 +414,11 @@ PERSONA_AVX2 void DeformationTransfer::magnitudes_avx2(const cv::Mat3f& delta, i
     }
     // At the foot: the offset, the puppet's point and normal at F, the driver's normal.
     const Taps8 tf = taps8(dsize, W, pu, pv);
-    __m256 at[3], foot[9];
+    __m256 at[9], foot[9];
     // The surface point from the frames, whose cache lines the last Gauss-Newton step
     // has just read (a separate table of points would be one more to miss).
-    bilinear8<SurfaceFrame, 3>(frames, W, tf, at);
-    bilinear8(at_foot_.data(), W, tf, foot);
+    bilinear8_by_lane(frames, W, tf, at);
+    bilinear8_by_lane(at_foot_.data(), W, tf, foot);
     __m256 off3[3];
     for (int c = 0; c < 3; ++c) off3[c] = _mm256_sub_ps(q[c], at[c]);
     // rotate_between(driver normal, puppet normal, offset).

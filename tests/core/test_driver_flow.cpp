@@ -186,6 +186,51 @@ TEST_CASE("driver flow: a grid flow lifts onto the mean mesh", "[driver_flow]") 
   CHECK(cv::norm(d(100, 50)) == 0);
 }
 
+TEST_CASE("driver flow: the AVX2 lift and refinement limit give the generic loops' results",
+          "[driver_flow]") {
+  if (!cpu_has_avx2_fma()) {
+    WARN("no AVX2 here: only the generic loops run, nothing to compare");
+    return;
+  }
+  test::TemplateFixture T;
+  const cv::Size size = T.grid.size();
+  // Flows up to 8 px, so that lookups leave the grid and are clamped at every border.
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<float> px(-8.f, 8.f), unit(0.f, 1.f);
+  cv::Mat2f flow(size), init(size);
+  cv::Mat1f weight(size);
+  cv::Mat1b visible(size);
+  for (int y = 0; y < size.height; ++y)
+    for (int x = 0; x < size.width; ++x) {
+      flow(y, x) = {px(rng), px(rng)};
+      init(y, x) = flow(y, x) + cv::Vec2f(px(rng), px(rng)) * (unit(rng) < 0.5f ? 0.1f : 1.f);
+      weight(y, x) = unit(rng);
+      visible(y, x) = unit(rng) < 0.8f ? 255 : 0;
+    }
+  const cv::Mat3f lifted = lift_flow(flow, T.shape.depth, T.grid, true);
+  const cv::Mat3f lifted_generic = lift_flow(flow, T.shape.depth, T.grid, false);
+  CHECK(cv::norm(lifted, lifted_generic, cv::NORM_INF) == 0);
+  CHECK(cv::norm(lifted_generic, cv::NORM_INF) > 0.5);  // it lifted something
+
+  cv::Mat2f limited = flow.clone(), limited_generic = flow.clone();
+  limit_refinement(limited, init, visible, weight, 1.f, true);
+  limit_refinement(limited_generic, init, visible, weight, 1.f, false);
+  CHECK(cv::norm(limited, limited_generic, cv::NORM_INF) == 0);
+  // Every departure within the cap, and none where the frame did not see.
+  int too_far = 0, unseen_moved = 0, capped = 0;
+  for (int y = 0; y < size.height; ++y)
+    for (int x = 0; x < size.width; ++x) {
+      const double d = cv::norm(limited_generic(y, x) - init(y, x));
+      too_far += d > weight(y, x) + 1e-5;
+      unseen_moved += !visible(y, x) && d != 0;
+      capped += visible(y, x) && cv::norm(flow(y, x) - init(y, x)) > 1 &&
+                std::abs(d - weight(y, x)) < 1e-5;
+    }
+  CHECK(too_far == 0);
+  CHECK(unseen_moved == 0);
+  CHECK(capped > size.area() / 4);
+}
+
 TEST_CASE("correspondence: a puppet that is the driver with a wider mouth, under another light",
           "[correspondence]") {
   SyntheticDriver S;

@@ -3,6 +3,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "face/landmarks.hpp"
+#include "math/simd_dispatch.hpp"
 #include "synthetic_face.hpp"
 
 using namespace persona;
@@ -85,4 +86,30 @@ TEST_CASE("frontalize: the warp undoes a rendered pose, and hides what the camer
   // Near frontal only the steepest rim of the oval faces away by more than min_facing.
   CHECK(visible_frontal > 0.95);
   CHECK(visible_turned < visible_frontal - 0.05);
+}
+
+TEST_CASE("frontalize: the AVX2 projection gives the generic loop's map and visibility",
+          "[frontalize]") {
+  if (!cpu_has_avx2_fma()) {
+    WARN("no AVX2 here: only the generic loop runs, nothing to compare");
+    return;
+  }
+  test::TemplateFixture T;
+  const FrontalizeParams params = FrontalizeParams::from_config(T.config);
+  const Camera cam = Camera::for_image(kPhoto, params.focal_factor);
+  // Frontal, turned far enough to hide a cheek, and so near and off-centre that part of the
+  // face leaves the photo.
+  for (const Pose& pose :
+       {pose_from_angles({0, 5, 0}, {0, 0, 40}), pose_from_angles({40, -10, 8}, {2, 1, 45}),
+        pose_from_angles({-15, 20, -5}, {-9, 5, 22})}) {
+    cv::Mat2f map, map_generic;
+    cv::Mat1b visible, visible_generic;
+    frontal_map(pose, cam, kPhoto, T.frontal, T.grid, params, map, visible, true);
+    frontal_map(pose, cam, kPhoto, T.frontal, T.grid, params, map_generic, visible_generic, false);
+    CHECK(cv::norm(map, map_generic, cv::NORM_INF) == 0);
+    CHECK(cv::countNonZero(visible != visible_generic) == 0);
+    const int seen = cv::countNonZero(visible_generic);
+    CHECK(seen > 1000);
+    CHECK(seen < cv::countNonZero(T.shape.mask));
+  }
 }
