@@ -13,7 +13,7 @@ void DriverFlowStage::process(FrameRecord& frame) {
   }
   const DriverFlow::Result& r =
       flow_.process(frame.image, frame.landmarks, *frame.pose, frame.camera);
-  frame.driver_delta = r.delta.clone();
+  frame.driver_delta = r.delta;  // a new field each frame: the record may share it
   frame.driver_fiducials = r.fiducials;
 }
 

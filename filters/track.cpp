@@ -42,10 +42,13 @@ FrameFormat TrackStage::configure(const FrameFormat& input) {
   return input;
 }
 
-std::optional<std::vector<cv::Point2f>> TrackStage::detect_and_fit(const cv::Mat1b& gray,
+std::optional<std::vector<cv::Point2f>> TrackStage::detect_and_fit(const cv::Mat& image,
                                                                    const cv::Rect& area,
                                                                    int max_side) {
-  auto boxes = detector_.detect(gray(area), max_side);
+  // The detector works on gray; the fit reads the frame itself.
+  cv::Mat1b gray;
+  cv::cvtColor(image(area), gray, cv::COLOR_BGR2GRAY);
+  auto boxes = detector_.detect(gray, max_side);
   if (boxes.empty()) return std::nullopt;
   if (boxes.size() > 1 && !several_faces_said_) {
     several_faces_said_ = true;
@@ -57,7 +60,7 @@ std::optional<std::vector<cv::Point2f>> TrackStage::detect_and_fit(const cv::Mat
       *std::max_element(boxes.begin(), boxes.end(),
                         [](const cv::Rect& a, const cv::Rect& b) { return a.area() < b.area(); });
   box += area.tl();
-  auto lm = detector_.fit(gray, box);
+  auto lm = detector_.fit(image, box);
   // Remember where the detector's box sits relative to the landmarks, to predict the next.
   const cv::Rect2f lb = cv::boundingRect(lm);
   box_from_landmarks_ = {(box.x - lb.x) / lb.width, (box.y - lb.y) / lb.height,
@@ -74,9 +77,8 @@ cv::Rect TrackStage::predicted_box() const {
 
 void TrackStage::process(FrameRecord& frame) {
   frame_index_ = frame.index;
-  cv::Mat1b gray;
-  cv::cvtColor(frame.image, gray, cv::COLOR_BGR2GRAY);
-  const cv::Rect whole(0, 0, gray.cols, gray.rows);
+  const cv::Mat& image = frame.image;  // BGR: a frame is converted to gray only to detect
+  const cv::Rect whole(0, 0, image.cols, image.rows);
   std::optional<std::vector<cv::Point2f>> lm;
 
   const bool periodic = frame.index - last_full_ >= params_.redetect_every;
@@ -84,19 +86,19 @@ void TrackStage::process(FrameRecord& frame) {
     // At the start and after a loss at full detection size; periodically at reduced size.
     ++full_detections_;
     last_full_ = frame.index;
-    lm = detect_and_fit(gray, whole, last_.empty() ? 0 : params_.redetect_max_side);
+    lm = detect_and_fit(image, whole, last_.empty() ? 0 : params_.redetect_max_side);
     if (lm) box_ = cv::Rect();  // a fresh detection sets the box anew
-    if (!lm && !last_.empty()) lm = detector_.fit(gray, box_ & whole);
+    if (!lm && !last_.empty()) lm = detector_.fit(image, box_ & whole);
   } else {
     const cv::Rect box = box_ & whole;
-    lm = detector_.fit(gray, box);
+    lm = detector_.fit(image, box);
     if (iou(cv::boundingRect(*lm), cv::boundingRect(last_)) < params_.min_overlap) {
       // The fit has drifted off the face: search a crop twice the box around it.
       ++crop_detections_;
       const cv::Rect crop =
           (box + cv::Size(box.width, box.height) - cv::Point(box.width / 2, box.height / 2)) &
           whole;
-      lm = crop.area() > 0 ? detect_and_fit(gray, crop, 0) : std::nullopt;
+      lm = crop.area() > 0 ? detect_and_fit(image, crop, 0) : std::nullopt;
     }
   }
 

@@ -43,8 +43,8 @@ class TrackStage : public Stage {
   int crop_detections() const { return crop_detections_; }
 
  private:
-  std::optional<std::vector<cv::Point2f>> detect_and_fit(const cv::Mat1b& gray,
-                                                         const cv::Rect& area, int max_side);
+  std::optional<std::vector<cv::Point2f>> detect_and_fit(const cv::Mat& image, const cv::Rect& area,
+                                                         int max_side);
   cv::Rect predicted_box() const;
 
   TrackParams params_;

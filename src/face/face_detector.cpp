@@ -70,8 +70,8 @@ std::vector<cv::Rect> FaceDetector::detect(const cv::Mat1b& gray, int max_side) 
   return boxes;
 }
 
-std::vector<cv::Point2f> FaceDetector::fit(const cv::Mat1b& gray, const cv::Rect& box) const {
-  return impl_->predictor->fit(gray, box);
+std::vector<cv::Point2f> FaceDetector::fit(const cv::Mat& image, const cv::Rect& box) const {
+  return impl_->predictor->fit(image, box);
 }
 
 std::optional<FaceDetection> FaceDetector::detect_largest(const cv::Mat1b& gray) {

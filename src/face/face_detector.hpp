@@ -38,8 +38,9 @@ class FaceDetector {
   /// Detects faces in a gray photo and fits landmarks to the largest; nullopt if none.
   /// Not thread-safe: use one FaceDetector per thread, copies share the landmark model.
   std::optional<FaceDetection> detect_largest(const cv::Mat1b& gray);
-  /// Fits the 68 landmarks inside a face box (thread-safe).
-  std::vector<cv::Point2f> fit(const cv::Mat1b& gray, const cv::Rect& box) const;
+  /// Fits the 68 landmarks inside a face box, in a gray or BGR photo (thread-safe; see
+  /// ShapePredictor::fit).
+  std::vector<cv::Point2f> fit(const cv::Mat& image, const cv::Rect& box) const;
   /// Detects all faces (boxes in photo pixels), on a copy scaled so its longer side is at
   /// most max_side (0: the configured detect_max_side).
   std::vector<cv::Rect> detect(const cv::Mat1b& gray, int max_side = 0);

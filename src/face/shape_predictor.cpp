@@ -6,7 +6,6 @@
 #include <stdexcept>
 
 #include <dlib/image_processing/shape_predictor.h>
-#include <dlib/opencv/cv_image.h>
 #include <dlib/serialize.h>
 
 #include "face/landmarks.hpp"
@@ -127,9 +126,13 @@ ShapePredictor::ShapePredictor(const std::string& path) {
                              " landmarks, not 68");
 }
 
-std::vector<cv::Point2f> ShapePredictor::fit(const cv::Mat1b& gray, const cv::Rect& box) const {
-  const dlib::cv_image<unsigned char> img(gray);
+std::vector<cv::Point2f> ShapePredictor::fit(const cv::Mat& image, const cv::Rect& box) const {
+  if (image.type() != CV_8UC1 && image.type() != CV_8UC3)
+    throw std::invalid_argument("shape predictor: the photo must be 8-bit gray or BGR");
+  const bool bgr = image.channels() == 3;
   const dlib::rectangle rect(box.x, box.y, box.x + box.width - 1, box.y + box.height - 1);
+  const dlib::rectangle area(0, 0, image.cols - 1, image.rows - 1);
+  const dlib::point_transform_affine to_image = dlib::impl::unnormalizing_tform(rect);
   const std::size_t dim = initial_shape_.size();
   const std::size_t tree_values = (splits_ + 1) * dim;
   const std::size_t levels = anchor_idx_.size();
@@ -138,8 +141,21 @@ std::vector<cv::Point2f> ShapePredictor::fit(const cv::Mat1b& gray, const cv::Re
   std::vector<float> pixels;
   std::vector<const float*> leaf(trees_);
   for (std::size_t l = 0; l < levels; ++l) {
-    dlib::impl::extract_feature_pixel_values(img, rect, shape, initial_shape_, anchor_idx_[l],
-                                             deltas_[l], pixels);
+    // The feature pixels, as dlib's extract_feature_pixel_values() places them (0 off the
+    // photo); a BGR photo is read as its gray, only where the cascade looks.
+    const dlib::matrix<float, 2, 2> tform = dlib::matrix_cast<float>(
+        dlib::impl::find_tform_between_shapes(initial_shape_, shape).get_m());
+    pixels.resize(deltas_[l].size());
+    for (std::size_t i = 0; i < pixels.size(); ++i) {
+      const dlib::point p =
+          to_image(tform * deltas_[l][i] + dlib::impl::location(shape, anchor_idx_[l][i]));
+      if (!area.contains(p))
+        pixels[i] = 0;
+      else if (bgr)
+        pixels[i] = gray_of_bgr(image.ptr<uchar>(p.y()) + 3 * p.x());
+      else
+        pixels[i] = image.ptr<uchar>(p.y())[p.x()];
+    }
     // Walk every tree first, without branches: the comparisons are unpredictable and the
     // trees independent, so their walks overlap.
     const Split* nodes = &nodes_[l * trees_ * splits_];
@@ -163,7 +179,6 @@ std::vector<cv::Point2f> ShapePredictor::fit(const cv::Mat1b& gray, const cv::Re
       for (std::size_t k = 0; k < dim; ++k) cur[k] += v[k];
     }
   }
-  const dlib::point_transform_affine to_image = dlib::impl::unnormalizing_tform(rect);
   std::vector<cv::Point2f> pts(dim / 2);
   for (std::size_t i = 0; i < pts.size(); ++i) {
     const dlib::point p = to_image(dlib::impl::location(shape, i));

@@ -16,6 +16,13 @@
 
 namespace persona {
 
+/// A BGR pixel's gray level as cv::cvtColor(COLOR_BGR2GRAY) makes it, to the bit: its
+/// fixed-point weights (ITU-R BT.601 in 15 bits, those of OpenCV's vector path) and rounding.
+/// tests/integration/test_shape_predictor.cpp compares the two over all 2^24 colours.
+inline uchar gray_of_bgr(const uchar* p) {
+  return static_cast<uchar>((p[0] * 3735 + p[1] * 19235 + p[2] * 9798 + (1 << 14)) >> 15);
+}
+
 class ShapePredictor {
  public:
   /// Reads a dlib shape_predictor file (e.g. shape_predictor_68_face_landmarks.dat). Throws
@@ -24,8 +31,10 @@ class ShapePredictor {
   explicit ShapePredictor(const std::string& path);
 
   /// The 68 landmarks fitted inside a face box (it may reach outside the photo; pixels there
-  /// read as 0, as in dlib), photo pixels rounded as dlib rounds them. Thread-safe.
-  std::vector<cv::Point2f> fit(const cv::Mat1b& gray, const cv::Rect& box) const;
+  /// read as 0, as in dlib), photo pixels rounded as dlib rounds them. Thread-safe. The photo
+  /// is 8-bit gray, or BGR read as cv::cvtColor's gray to the bit (at the few thousand pixels
+  /// the cascade reads, so a tracked frame needs no conversion); else std::invalid_argument.
+  std::vector<cv::Point2f> fit(const cv::Mat& image, const cv::Rect& box) const;
 
  private:
   struct Split {

@@ -57,7 +57,7 @@ class DriverFlow {
     cv::Mat1b visible;     ///< where the frame saw the face
     cv::Mat1f projection;  ///< its relit mean expression
     cv::Mat2f flow;        ///< projection(x) ~ frontal(x + flow(x)), grid px
-    cv::Mat3f delta;       ///< the 3-D translation field on the driver's mean mesh, cm
+    cv::Mat3f delta;  ///< the 3-D translation field on the driver's mean mesh, cm (new each frame)
     std::vector<cv::Point2f> fiducials;  ///< the frame's 49 fiducials on the grid
   };
 

@@ -58,13 +58,16 @@ TEST_CASE("shape predictor: dlib's landmarks exactly on every frame of aoc.mp4",
     const auto expected = dlib_fit(theirs, gray, box & whole);
     REQUIRE(expected.size() == 68);
     CHECK(ours.fit(gray, box & whole) == expected);
+    CHECK(ours.fit(bgr, box & whole) == expected);  // the BGR frame read as its gray
     // Boxes hanging over the left and top edges, and over the right and bottom ones: dlib
     // reads the pixels outside as 0.
     for (const cv::Point shift :
          {cv::Point(-box.x - box.width / 2, -box.y - box.height / 3),
           cv::Point(gray.cols - box.x - box.width / 2, gray.rows - box.y - box.height / 3)}) {
       INFO("box shifted by " << shift);
-      CHECK(ours.fit(gray, box + shift) == dlib_fit(theirs, gray, box + shift));
+      const auto shifted = dlib_fit(theirs, gray, box + shift);
+      CHECK(ours.fit(gray, box + shift) == shifted);
+      CHECK(ours.fit(bgr, box + shift) == shifted);
     }
     // The next box from these landmarks, as the track stage predicts it.
     const cv::Rect2f lb = cv::boundingRect(expected);
@@ -76,6 +79,25 @@ TEST_CASE("shape predictor: dlib's landmarks exactly on every frame of aoc.mp4",
                               r.height * lb.height));
   }
   CHECK(frames == 200);
+}
+
+TEST_CASE("shape predictor: a BGR pixel reads as cv::cvtColor's gray, for every colour",
+          "[integration][track]") {
+  cv::Mat3b bgr(4096, 4096);  // all 2^24 colours
+  for (int y = 0; y < bgr.rows; ++y)
+    for (int x = 0; x < bgr.cols; ++x) {
+      const int c = y * bgr.cols + x;
+      bgr(y, x) = {static_cast<uchar>(c & 255), static_cast<uchar>((c >> 8) & 255),
+                   static_cast<uchar>(c >> 16)};
+    }
+  cv::Mat1b gray;
+  cv::cvtColor(bgr, gray, cv::COLOR_BGR2GRAY);
+  long long different = 0;
+  for (int y = 0; y < bgr.rows; ++y)
+    for (int x = 0; x < bgr.cols; ++x) different += gray_of_bgr(bgr(y, x).val) != gray(y, x);
+  CHECK(different == 0);
+  const ShapePredictor sp(DetectorParams::from_config(Config::load_default()).landmark_model);
+  CHECK_THROWS_AS(sp.fit(cv::Mat1f(100, 100, 0.f), cv::Rect(0, 0, 50, 50)), std::invalid_argument);
 }
 
 TEST_CASE("shape predictor: a missing or truncated or 5-landmark model is named",
