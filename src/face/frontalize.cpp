@@ -204,13 +204,7 @@ void frontal_map(const Pose& pose, const Camera& camera, cv::Size image_size,
   P.cw = static_cast<int>(image_size.width * P.inv_cell) + 1;
   P.ch = static_cast<int>(image_size.height * P.inv_cell) + 1;
   P.max_x = image_size.width - 1.f, P.max_y = image_size.height - 1.f;
-#if PERSONA_X86_INTRINSICS
-  static const bool avx2 = cpu_has_avx2_fma();
-  auto* const row = simd && avx2 ? project_row_avx2 : project_row;
-#else
-  (void)simd;
-  auto* const row = project_row;
-#endif
+  auto* const row = PERSONA_KERNEL(simd, project_row_avx2, project_row);
   cv::parallel_for_(cv::Range(0, H), [&](const cv::Range& rows) {
     for (int v = rows.start; v < rows.end; ++v)
       row(P, shape, static_cast<float>((grid.origin_v - v) / grid.px_per_cm), v, 0, W, map[v],

@@ -117,13 +117,7 @@ cv::Mat1f relight(const cv::Mat1f& frontal, const cv::Mat1b& visible, const Pers
   const FitInput in{basis, k, n, frontal[0], visible[0], m.mask[0]};
   Eigen::MatrixXd A = Eigen::MatrixXd::Zero(k, k);
   Eigen::VectorXd c = Eigen::VectorXd::Zero(k);
-#if PERSONA_X86_INTRINSICS
-  static const bool avx2 = cpu_has_avx2_fma();
-  auto* const add = simd && avx2 && k == 4 ? add_pixels4_avx2 : add_pixels;
-#else
-  (void)simd;
-  auto* const add = add_pixels;
-#endif
+  auto* const add = PERSONA_KERNEL(simd && k == 4, add_pixels4_avx2, add_pixels);
   for (int row = 0; row < n; row += frontal.cols) {
     RowSums sums;
     add(in, row, row + frontal.cols, sums);
@@ -220,13 +214,7 @@ cv::Mat3f lift_flow(const cv::Mat2f& flow, const cv::Mat1f& depth, const Canonic
   assert(flow.size() == depth.size());
   const float inv = static_cast<float>(1 / grid.px_per_cm);
   cv::Mat3f delta(flow.size());
-#if PERSONA_X86_INTRINSICS
-  static const bool avx2 = cpu_has_avx2_fma();
-  auto* const row = simd && avx2 ? lift_row_avx2 : lift_row;
-#else
-  (void)simd;
-  auto* const row = lift_row;
-#endif
+  auto* const row = PERSONA_KERNEL(simd, lift_row_avx2, lift_row);
   for (int v = 0; v < flow.rows; ++v) row(flow[v], depth, v, 0, flow.cols, inv, delta[v][0].val);
   return delta;
 }
@@ -284,13 +272,7 @@ void limit_refinement(cv::Mat2f& flow, const cv::Mat2f& init, const cv::Mat1b& v
          weight.isContinuous());
   assert(init.size() == flow.size() && visible.size() == flow.size() &&
          weight.size() == flow.size());
-#if PERSONA_X86_INTRINSICS
-  static const bool avx2 = cpu_has_avx2_fma();
-  auto* const run = simd && avx2 ? limit_pixels_avx2 : limit_pixels;
-#else
-  (void)simd;
-  auto* const run = limit_pixels;
-#endif
+  auto* const run = PERSONA_KERNEL(simd, limit_pixels_avx2, limit_pixels);
   run(flow[0][0].val, init[0][0].val, visible[0], weight[0], 0, static_cast<int>(flow.total()),
       max_px);
 }

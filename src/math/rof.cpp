@@ -128,11 +128,7 @@ int iterate(RofState& st, const cv::Mat1f& g, const Steps& k, int max_iterations
   // The change of an iteration is (f_bar - f) / theta: measured on the block's last
   // iteration as its rows are made, so the sweeps need no pass of their own.
   constexpr int kBlock = 3;
-#if PERSONA_X86_INTRINSICS
-  static auto* const changed = cpu_has_avx2_fma() ? change_row_avx2 : change_row;
-#else
-  auto* const changed = change_row;
-#endif
+  auto* const changed = PERSONA_KERNEL(true, change_row_avx2, change_row);
   const double tol2 = tolerance * tolerance * k.theta * k.theta;
   for (int it = 0; it < max_iterations; it += kBlock) {
     const int block = std::min(kBlock, max_iterations - it);

@@ -23,7 +23,16 @@ inline bool cpu_has_avx2_fma() {
   __builtin_cpu_init();
   return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
 }
+inline bool avx2_fma_here() {
+  static const bool yes = cpu_has_avx2_fma();
+  return yes;
+}
 }  // namespace persona
+// The kernel a call runs: the AVX2 one where `simd` asks for it and the CPU has it, else the
+// generic one (on other targets the AVX2 one is not compiled).
+#define PERSONA_KERNEL(simd, avx2, generic) \
+  ((simd) && ::persona::avx2_fma_here() ? (avx2) : (generic))
 #else
 #define PERSONA_X86_INTRINSICS 0
+#define PERSONA_KERNEL(simd, avx2, generic) ((void)(simd), (generic))
 #endif
