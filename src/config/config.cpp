@@ -226,8 +226,12 @@ std::string Config::choice(std::string_view key,
 std::string Config::to_toml(std::initializer_list<std::string_view> without) const {
   toml::table kept = table_;
   for (std::string_view t : without) kept.erase(t);
+  // Every string as a basic "..." string with escapes: toml++ writes a string with a newline
+  // as a multi-line literal even when it holds three single quotes, which then do not parse.
   std::ostringstream os;
-  os << kept;
+  os << toml::toml_formatter(
+      kept, toml::toml_formatter::default_flags & ~(toml::format_flags::allow_literal_strings |
+                                                    toml::format_flags::allow_multi_line_strings));
   return os.str();
 }
 
