@@ -146,7 +146,6 @@ DeformationTransfer::DeformationTransfer(GridSurface driver, GridSurface puppet,
     : driver_(std::move(driver)), puppet_(std::move(puppet)), corr_(std::move(c)), params_(params) {
   const cv::Size size = puppet_.points.size();
   raw_ = cv::Mat1f::zeros(size);
-  direction_ = cv::Mat3f::zeros(size);
   displacement_ = cv::Mat3f::zeros(size);
   const cv::Size dsize = driver_.points.size();
   at_foot_.resize(dsize.area());
@@ -171,6 +170,7 @@ DeformationTransfer::DeformationTransfer(GridSurface driver, GridSurface puppet,
     }
   const size_t n = pixels_.size();
   tracks_.tracked.assign(n, 0);
+  for (auto& plane : direction_) plane.assign(n, 0.f);
   for (auto* plane : {&tracks_.foot[0], &tracks_.foot[1], &tracks_.q[0], &tracks_.q[1],
                       &tracks_.q[2], &tracks_.step[0], &tracks_.step[1], &tracks_.step[2],
                       &tracks_.step[3], &tracks_.step[4], &tracks_.step[5]})
@@ -185,7 +185,6 @@ void DeformationTransfer::magnitudes(const cv::Mat3f& delta, int begin, int end)
   const Float3* D = float3s(delta);
   const cv::Vec3f* P = puppet_.points[0];
   float* raw = raw_[0];
-  cv::Vec3f* dir_out = direction_[0];
   for (int k = begin; k < end; ++k) {
     const int i = pixels_[k];
     FootTracks& tr = tracks_;
@@ -194,7 +193,7 @@ void DeformationTransfer::magnitudes(const cv::Mat3f& delta, int begin, int end)
     const float len = std::sqrt(dot3(d.v, d.v));
     if (len < 1e-6f) {
       raw[i] = 0;
-      dir_out[i] = {0, 0, 0};
+      for (auto& plane : direction_) plane[k] = 0;
       tr.tracked[k] = 0;
       continue;
     }
@@ -221,7 +220,7 @@ void DeformationTransfer::magnitudes(const cv::Mat3f& delta, int begin, int end)
     rotate_between(at.driver_normal, at.puppet_normal, offset);
     const float inv = 1 / len;
     const cv::Vec3f dir(d.v[0] * inv, d.v[1] * inv, d.v[2] * inv);
-    dir_out[i] = dir;
+    for (int c = 0; c < 3; ++c) direction_[c][k] = dir[c];
     // In grid pixels, the units of the paper's mesh and of its ROF parameters.
     const cv::Vec3f& p = P[i];
     raw[i] = (dir[0] * (at.puppet_point[0] + offset[0] - p[0]) +
@@ -446,31 +445,23 @@ PERSONA_AVX2 void DeformationTransfer::magnitudes_avx2(const cv::Mat3f& delta, i
     }
     const __m256 f = _mm256_mul_ps(dot8(dir, rel), to_px);
     // The tracks as vectors (a lane without motion is marked untracked: the rest of its
-    // track is never read); f and the direction a lane at a time (AVX2 has no scatter).
+    // track is never read).
     _mm256_storeu_si256(reinterpret_cast<__m256i*>(tr.tracked.data() + k),
                         _mm256_and_si256(_mm256_castps_si256(valid), _mm256_set1_epi32(1)));
     _mm256_storeu_ps(tr.foot[0].data() + k, pu);
     _mm256_storeu_ps(tr.foot[1].data() + k, pv);
     for (int c = 0; c < 3; ++c) _mm256_storeu_ps(tr.q[c].data() + k, q[c]);
     for (int c = 0; c < 6; ++c) _mm256_storeu_ps(tr.step[c].data() + k, frame[3 + c]);
-    alignas(32) float fs[8], ds[3][8], ok[8];
+    // The direction is stored by mask pixel (vector stores), f by grid pixel, a lane at a time
+    // (AVX2 has no scatter); zero where D is.
+    for (int c = 0; c < 3; ++c)
+      _mm256_storeu_ps(direction_[c].data() + k, _mm256_and_ps(valid, dir[c]));
+    alignas(32) float fs[8];
     alignas(32) int ix[8];
-    _mm256_store_ps(fs, f);
-    _mm256_store_ps(ok, valid);
+    _mm256_store_ps(fs, _mm256_and_ps(valid, f));
     _mm256_store_si256(reinterpret_cast<__m256i*>(ix), pix);
-    for (int c = 0; c < 3; ++c) _mm256_store_ps(ds[c], dir[c]);
     float* raw = raw_[0];
-    cv::Vec3f* dir_out = direction_[0];
-    for (int j = 0; j < 8; ++j) {
-      const int i = ix[j];
-      if (ok[j] == 0) {
-        raw[i] = 0;
-        dir_out[i] = {0, 0, 0};
-      } else {
-        raw[i] = fs[j];
-        dir_out[i] = {ds[0][j], ds[1][j], ds[2][j]};
-      }
-    }
+    for (int j = 0; j < 8; ++j) raw[ix[j]] = fs[j];
   }
   magnitudes(delta, k, end);
 }
@@ -498,9 +489,11 @@ const cv::Mat3f& DeformationTransfer::process(const cv::Mat3f& delta) {
   const float to_px = static_cast<float>(params_.px_per_cm);
   const cv::Mat1f& f = rof_huber(raw_, puppet_.mask, params_.rof, rof_);
   const float* fs = f[0];
-  const cv::Vec3f* dir = direction_[0];
   cv::Vec3f* out = displacement_[0];
-  for (int i : pixels_) out[i] = dir[i] * (fs[i] / to_px);
+  for (size_t k = 0; k < pixels_.size(); ++k) {
+    const int i = pixels_[k];
+    out[i] = cv::Vec3f(direction_[0][k], direction_[1][k], direction_[2][k]) * (fs[i] / to_px);
+  }
   raw_ /= to_px;
   return displacement_;
 }

@@ -110,7 +110,8 @@ class DeformationTransfer {
   bool simd_ = simd_available();
   RofState rof_;
   cv::Mat1f raw_;
-  cv::Mat3f direction_, displacement_;
+  std::vector<float> direction_[3];  // D^ per mask pixel k, planar
+  cv::Mat3f displacement_;
 };
 
 /// The unit normal of a grid surface at a grid position.
