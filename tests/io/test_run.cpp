@@ -160,13 +160,14 @@ TEST_CASE("run --preview on a display: a window named persona during the run", "
     return;
   }
   TempDir dir;
-  const std::string out = dir / "out.mp4", stats = dir / "stats.json";
+  const std::string out = dir / "out.mp4", stats = dir / "stats.json", err = dir / "err.txt";
   // A slower preset makes the run last while the window is looked for.
-  const std::string result =
-      output_of("DISPLAY=:97 " + run_cmd(kAoc, out,
-                                         "--preview --set encode.preset=medium --stats '" + stats +
-                                             "' >/dev/null 2>&1 & p=$!; " + kWaitForWindow +
-                                             "wait $p; echo \"seen=$seen rc=$?\""));
+  const std::string result = output_of(
+      "DISPLAY=:97 " +
+      run_cmd(kAoc, out,
+              "--preview --set encode.preset=medium --stats '" + stats + "' >/dev/null 2>'" + err +
+                  "' & p=$!; " + kWaitForWindow + "wait $p; echo \"seen=$seen rc=$?\""));
+  INFO("the run said: " << output_of("cat '" + err + "'"));
   REQUIRE(result == "seen=1 rc=0\n");
   const auto j = read_json(stats);
   REQUIRE(j["frames_out"] == 200);
