@@ -6,6 +6,8 @@
 #include <exception>
 #include <thread>
 
+#include <dlfcn.h>
+
 #include <opencv2/highgui.hpp>
 
 namespace persona::cli {
@@ -13,17 +15,43 @@ namespace {
 
 const char* const kWindow = "persona";
 
-bool has_display() {
-  for (const char* v : {"DISPLAY", "WAYLAND_DISPLAY"})
-    if (const char* s = std::getenv(v); s && *s) return true;
-  return false;
+const char* env(const char* name) {
+  const char* s = std::getenv(name);
+  return s && *s ? s : nullptr;
+}
+
+// Whether Xlib can open the X display DISPLAY names. Qt (OpenCV's window system here)
+// aborts the whole process when it cannot connect, so the preview asks first. Xlib is
+// loaded at run time: it comes with Qt's X11 platform, and needs no headers at build time.
+bool x_display_opens() {
+  void* xlib = dlopen("libX11.so.6", RTLD_NOW | RTLD_LOCAL);
+  if (!xlib) return false;
+  using Open = void* (*)(const char*);
+  using Close = int (*)(void*);
+  const auto open = reinterpret_cast<Open>(dlsym(xlib, "XOpenDisplay"));
+  const auto close = reinterpret_cast<Close>(dlsym(xlib, "XCloseDisplay"));
+  bool opens = false;
+  if (open && close)
+    if (void* d = open(nullptr)) close(d), opens = true;
+  dlclose(xlib);
+  return opens;
 }
 
 }  // namespace
 
 Preview::Preview() {
-  display_ = has_display();
-  if (!display_) std::fprintf(stderr, "persona run: --preview: no display, showing nothing\n");
+  // A platform chosen by QT_QPA_PLATFORM (wayland, offscreen, ...) is the user's call;
+  // otherwise Qt uses X11, which must answer.
+  if (env("QT_QPA_PLATFORM")) {
+    display_ = true;
+  } else if (!env("DISPLAY")) {
+    std::fprintf(stderr, "persona run: --preview: no display, showing nothing\n");
+  } else if (!x_display_opens()) {
+    std::fprintf(stderr, "persona run: --preview: cannot open display %s, showing nothing\n",
+                 env("DISPLAY"));
+  } else {
+    display_ = true;
+  }
 }
 
 void Preview::run(const std::function<void()>& work) {

@@ -15,8 +15,8 @@ namespace persona::cli {
 
 class Preview {
  public:
-  /// Opens the window where a display exists (DISPLAY or WAYLAND_DISPLAY set); else
-  /// prints one warning line and shows nothing.
+  /// Opens the window where the display answers (DISPLAY opens, or QT_QPA_PLATFORM names
+  /// another platform); else prints one warning line and shows nothing.
   Preview();
   Preview(const Preview&) = delete;
   Preview& operator=(const Preview&) = delete;

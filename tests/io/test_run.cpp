@@ -111,7 +111,7 @@ TEST_CASE("run --preview without a display: one warning line and a normal run", 
   TempDir dir;
   const std::string out = dir / "out.mp4", stats = dir / "stats.json";
   const std::string err = output_of(
-      "env -u DISPLAY -u WAYLAND_DISPLAY " +
+      "env -u DISPLAY -u WAYLAND_DISPLAY -u QT_QPA_PLATFORM " +
       run_cmd(kAoc, out, "--preview --stats '" + stats + "' 2>&1 >/dev/null; echo rc=$?"));
   INFO(err);
   const std::string warning = "persona run: --preview: no display, showing nothing\n";
@@ -121,6 +121,21 @@ TEST_CASE("run --preview without a display: one warning line and a normal run", 
   const auto j = read_json(stats);
   REQUIRE(j["frames_in"] == 200);
   REQUIRE(j["frames_out"] == 200);
+  REQUIRE(video_pts(out).size() == 200);
+}
+
+TEST_CASE("run --preview with a display that does not answer: one warning line, a normal run",
+          "[integration]") {
+  // DISPLAY set (an ssh session without forwarding, a server gone): Qt would abort the run.
+  TempDir dir;
+  const std::string out = dir / "out.mp4";
+  const std::string err = output_of("env -u WAYLAND_DISPLAY -u QT_QPA_PLATFORM DISPLAY=:59 " +
+                                    run_cmd(kAoc, out, "--preview 2>&1 >/dev/null; echo rc=$?"));
+  INFO(err);
+  const std::string warning = "persona run: --preview: cannot open display :59, showing nothing\n";
+  REQUIRE(err.rfind(warning, 0) == 0);
+  REQUIRE(err.find("--preview", warning.size()) == std::string::npos);
+  REQUIRE(err.find("rc=0") != std::string::npos);
   REQUIRE(video_pts(out).size() == 200);
 }
 
@@ -136,7 +151,11 @@ struct Xvfb {
   Xvfb() {
     if (lock >= 0) ::flock(lock, LOCK_EX);
     if (sh("command -v Xvfb >/dev/null && command -v xwininfo >/dev/null") != 0) return;
-    pid = lines_of(output_of("timeout 120 Xvfb :97 -nolisten tcp >/dev/null 2>&1 & echo $!")).at(0);
+    // -noreset: by default the server resets when its last client leaves, and every probe
+    // below is such a client; a run connecting during a reset is refused (Qt then aborts).
+    pid =
+        lines_of(output_of("timeout 120 Xvfb :97 -nolisten tcp -noreset >/dev/null 2>&1 & echo $!"))
+            .at(0);
     ready = sh("for i in $(seq 100); do xwininfo -root -display :97 >/dev/null 2>&1 && exit 0; "
                "sleep 0.05; done; exit 1") == 0;
   }
