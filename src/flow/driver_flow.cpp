@@ -125,8 +125,8 @@ cv::Mat1f relight(const cv::Mat1f& frontal, const cv::Mat1b& visible, const Pers
   }
   const Eigen::VectorXd coef = A.selfadjointView<Eigen::Lower>().ldlt().solve(c);
   // The fit, a basis image at a time (loops that vectorise), kept inside the face.
-  cv::Mat1f fit(frontal.size());
-  float* f = fit[0];
+  cv::Mat1f out(frontal.size());
+  float* f = out[0];
   for (int r = 0; r < k; ++r) {
     const float w = static_cast<float>(coef[r]), *b = basis + static_cast<size_t>(r) * n;
     if (r == 0)
@@ -134,8 +134,10 @@ cv::Mat1f relight(const cv::Mat1f& frontal, const cv::Mat1b& visible, const Pers
     else
       for (int i = 0; i < n; ++i) f[i] += w * b[i];
   }
-  cv::Mat1f out = frontal.clone();
-  fit.copyTo(out, m.mask);
+  const uchar* inside = m.mask[0];
+  const float* seen = frontal[0];
+  for (int i = 0; i < n; ++i)
+    if (!inside[i]) f[i] = seen[i];
   return out;
 }
 

@@ -18,7 +18,7 @@ namespace persona {
 struct DriverFlowParams {
   int level = 1;                   ///< the flow is computed on the grid downsampled 2^level times
   double alpha = 20;               ///< smoothness weight of the variational flow
-  double delta = 5;                ///< its brightness-constancy weight
+  double delta = 10;               ///< its brightness-constancy weight
   double gamma = 10;               ///< its gradient-constancy weight
   int fixed_point_iterations = 5;  ///< its outer (linearisation) iterations
   int sor_iterations = 5;          ///< its inner SOR iterations per outer one

@@ -185,9 +185,9 @@ void DeformationTransfer::magnitudes(const cv::Mat3f& delta, int begin, int end)
   const Float3* D = float3s(delta);
   const cv::Vec3f* P = puppet_.points[0];
   float* raw = raw_[0];
+  FootTracks& tr = tracks_;
   for (int k = begin; k < end; ++k) {
     const int i = pixels_[k];
-    FootTracks& tr = tracks_;
     const cv::Point2f start(driver_pos_[0][k], driver_pos_[1][k]);
     const Float3 d = bilinear_packed(D, bilinear_tap(delta.size(), delta.cols, start));
     const float len = std::sqrt(dot3(d.v, d.v));
@@ -259,16 +259,14 @@ PERSONA_AVX2 inline Taps8 taps8(cv::Size size, int stride, __m256 u, __m256 v) {
           _mm256_mul_ps(fx, fy)};
 }
 
-// The bilinear lookup of the first `Count` of the N packed floats of T at eight taps:
-// out[c] for c < Count.
-template <class T, int Count = sizeof(T) / sizeof(float)>
+// The bilinear lookup of the N packed floats of T at eight taps: out[c] for c < N.
+template <class T>
 PERSONA_AVX2 inline void bilinear8(const T* data, int stride, const Taps8& t, __m256* out) {
   constexpr int N = sizeof(T) / sizeof(float);
-  static_assert(Count <= N);
   const float* f = reinterpret_cast<const float*>(data);
   const __m256i a = _mm256_mullo_epi32(t.offset, _mm256_set1_epi32(N));
   const __m256i b = _mm256_add_epi32(a, _mm256_set1_epi32(stride * N));
-  for (int c = 0; c < Count; ++c) {
+  for (int c = 0; c < N; ++c) {
     __m256 r = _mm256_mul_ps(t.w00, _mm256_i32gather_ps(f + c, a, 4));
     r = _mm256_fmadd_ps(t.w01, _mm256_i32gather_ps(f + N + c, a, 4), r);
     r = _mm256_fmadd_ps(t.w10, _mm256_i32gather_ps(f + c, b, 4), r);
@@ -345,7 +343,8 @@ PERSONA_AVX2 inline __m256 field8(const T* base, __m256i index, int float_offset
 
 }  // namespace
 
-// The loop of magnitudes() eight pixels at a time: the same steps, its lookups as gathers.
+// The loop of magnitudes() eight pixels at a time: the same steps, its lookups as gathers
+// or a lane at a time (bilinear8_by_lane).
 // Gauss-Newton runs until every lane has stopped; a lane that stopped keeps its result.
 PERSONA_AVX2 void DeformationTransfer::magnitudes_avx2(const cv::Mat3f& delta, int begin, int end) {
   const cv::Size dsize = driver_.points.size();
@@ -384,8 +383,8 @@ PERSONA_AVX2 void DeformationTransfer::magnitudes_avx2(const cv::Mat3f& delta, i
     __m256 pv = _mm256_blendv_ps(
         bv, _mm256_add_ps(_mm256_loadu_ps(tr.foot[1].data() + k), dot8(sv_last, dq)), tracked);
     // Gauss-Newton, as foot_point().
-    __m256 frame[9];
-    for (__m256& c : frame) c = _mm256_setzero_ps();
+    __m256 step[6];  // the rows of the frame each lane's last step read
+    for (__m256& c : step) c = _mm256_setzero_ps();
     __m256 active = valid;
     for (int it = 0; it < 8 && _mm256_movemask_ps(active); ++it) {
       __m256 m[9];
@@ -399,7 +398,7 @@ PERSONA_AVX2 void DeformationTransfer::magnitudes_avx2(const cv::Mat3f& delta, i
                   : _mm256_and_ps(active,
                                   _mm256_cmp_ps(n2, _mm256_set1_ps(kLinearStepPx * kLinearStepPx),
                                                 _CMP_LT_OQ));
-      for (int c = 0; c < 9; ++c) frame[c] = _mm256_blendv_ps(frame[c], m[c], active);
+      for (int c = 0; c < 6; ++c) step[c] = _mm256_blendv_ps(step[c], m[3 + c], active);
       // A moving lane's step is at most 3 px; a stopping lane takes its step as it is.
       const __m256 scale = _mm256_blendv_ps(
           _mm256_min_ps(one, _mm256_div_ps(_mm256_set1_ps(3.f), _mm256_sqrt_ps(_mm256_max_ps(
@@ -451,7 +450,7 @@ PERSONA_AVX2 void DeformationTransfer::magnitudes_avx2(const cv::Mat3f& delta, i
     _mm256_storeu_ps(tr.foot[0].data() + k, pu);
     _mm256_storeu_ps(tr.foot[1].data() + k, pv);
     for (int c = 0; c < 3; ++c) _mm256_storeu_ps(tr.q[c].data() + k, q[c]);
-    for (int c = 0; c < 6; ++c) _mm256_storeu_ps(tr.step[c].data() + k, frame[3 + c]);
+    for (int c = 0; c < 6; ++c) _mm256_storeu_ps(tr.step[c].data() + k, step[c]);
     // The direction is stored by mask pixel (vector stores), f by grid pixel, a lane at a time
     // (AVX2 has no scatter); zero where D is.
     for (int c = 0; c < 3; ++c)
