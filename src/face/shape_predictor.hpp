@@ -3,7 +3,8 @@
 // vectors are packed in one array (dlib allocates each separately and adds it through a BLAS
 // call), each cascade level first walks all its trees without branches (they read the same
 // pixels, so their leaves are independent), then adds the leaves in dlib's order, prefetching
-// a few trees ahead. Same features, same additions in the same order: bit-identical results.
+// a few trees ahead, from huge pages (a fit reads 4 MB of the 65 MB of leaves at random).
+// Same features, same additions in the same order: bit-identical results.
 #pragma once
 
 #include <cstdint>
@@ -13,6 +14,8 @@
 #include <dlib/geometry/vector.h>
 #include <dlib/matrix.h>
 #include <opencv2/core.hpp>
+
+#include "memory/huge_pages.hpp"
 
 namespace persona {
 
@@ -46,10 +49,10 @@ class ShapePredictor {
   /// Per cascade level, each feature pixel as an offset from its nearest initial-shape point.
   std::vector<std::vector<unsigned long>> anchor_idx_;
   std::vector<std::vector<dlib::vector<float, 2>>> deltas_;
-  std::size_t trees_ = 0;      ///< trees per cascade level
-  std::size_t splits_ = 0;     ///< split nodes per tree (a complete tree: leaves = splits + 1)
-  std::vector<Split> nodes_;   ///< [level][tree][node], breadth first as dlib stores them
-  std::vector<float> leaves_;  ///< [level][tree][leaf][shape coordinate]
+  std::size_t trees_ = 0;     ///< trees per cascade level
+  std::size_t splits_ = 0;    ///< split nodes per tree (a complete tree: leaves = splits + 1)
+  std::vector<Split> nodes_;  ///< [level][tree][node], breadth first as dlib stores them
+  HugeVector<float> leaves_;  ///< [level][tree][leaf][shape coordinate] (read at random)
 };
 
 }  // namespace persona

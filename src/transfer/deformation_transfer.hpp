@@ -21,6 +21,7 @@
 #include "face/canonical.hpp"
 #include "geometry/bilinear.hpp"
 #include "math/rof.hpp"
+#include "memory/huge_pages.hpp"
 
 namespace persona {
 
@@ -38,7 +39,7 @@ struct GridSurface {
   cv::Mat3f points;
   cv::Mat3f normals;
   cv::Mat1b mask;
-  std::vector<SurfaceFrame> frames;  ///< row-major, for locate_on_surface
+  HugeVector<SurfaceFrame> frames;  ///< row-major, for locate_on_surface (read at random)
 };
 
 GridSurface grid_surface(const cv::Mat1f& depth, const cv::Mat1b& mask, const CanonicalGrid& grid);
@@ -97,7 +98,7 @@ class DeformationTransfer {
   struct AtFoot {
     float puppet_point[3], puppet_normal[3], driver_normal[3];
   };
-  std::vector<AtFoot> at_foot_;
+  HugeVector<AtFoot> at_foot_;
   // Per mask pixel k, the last frame's foot point (driver grid), q and the rows of the
   // surface frame GN ended with (step_u, then step_v): where this frame's search starts.
   // Planar, so that the vector path loads and stores eight pixels' worth at once (gathered
