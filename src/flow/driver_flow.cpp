@@ -284,12 +284,9 @@ DriverFlow::DriverFlow(const PersonaModel& driver, const DriverFlowParams& param
       params_(params),
       shape_(frontalization_shape(FaceShape{driver.mean_depth, driver.mask}, driver.mean_fiducials,
                                   driver.grid)),
-      refine_(cv::VariationalRefinement::create()) {
-  refine_->setAlpha(static_cast<float>(params.alpha));
-  refine_->setDelta(static_cast<float>(params.delta));
-  refine_->setGamma(static_cast<float>(params.gamma));
-  refine_->setFixedPointIterations(params.fixed_point_iterations);
-  refine_->setSorIterations(params.sor_iterations);
+      refine_(VariationalParams{static_cast<float>(params.alpha), static_cast<float>(params.delta),
+                                static_cast<float>(params.gamma), params.fixed_point_iterations,
+                                params.sor_iterations}) {
   driver.mask.convertTo(weight_, CV_32F, 1.0 / 255);
   cv::GaussianBlur(weight_, weight_, cv::Size(0, 0), 3.0);
 }
@@ -305,7 +302,7 @@ cv::Mat2f DriverFlow::flow(const cv::Mat1f& frontal, const cv::Mat1b& visible,
   cv::Mat2f f;
   if (params_.level == 0) {
     f = init.clone();
-    refine_->calc(from8_, to8_, f);
+    refine_.refine(from8_, to8_, f);
   } else {
     const double s = std::ldexp(1.0, -params_.level);
     const cv::Size small(std::max(1, cvRound(init.cols * s)), std::max(1, cvRound(init.rows * s)));
@@ -314,7 +311,7 @@ cv::Mat2f DriverFlow::flow(const cv::Mat1f& frontal, const cv::Mat1b& visible,
     cv::resize(to8_, to_small_, small, 0, 0, cv::INTER_AREA);
     cv::resize(init, flow_small_, small, 0, 0, cv::INTER_AREA);
     cv::multiply(flow_small_, cv::Scalar(sx, sy), flow_small_);
-    refine_->calc(from_small_, to_small_, flow_small_);
+    refine_.refine(from_small_, to_small_, flow_small_);
     cv::resize(flow_small_, f, init.size(), 0, 0, cv::INTER_LINEAR);
     cv::multiply(f, cv::Scalar(1 / sx, 1 / sy), f);
   }

@@ -7,10 +7,10 @@
 #pragma once
 
 #include <opencv2/core.hpp>
-#include <opencv2/video/tracking.hpp>
 
 #include "config/config.hpp"
 #include "face/frontalize.hpp"
+#include "flow/variational_refinement.hpp"
 #include "model/persona_model.hpp"
 
 namespace persona {
@@ -73,7 +73,7 @@ class DriverFlow {
   const PersonaModel& driver_;
   DriverFlowParams params_;
   FrontalizationShape shape_;
-  cv::Ptr<cv::VariationalRefinement> refine_;
+  VariationalRefinement refine_;
   cv::Mat1f weight_;  // the face mask, feathered: flow is trusted inside the face
   // Per-frame buffers, kept so a frame allocates none of them.
   cv::Mat2f map_;

@@ -6,10 +6,12 @@
 #include <benchmark/benchmark.h>
 #include <opencv2/core/utility.hpp>
 #include <opencv2/imgproc.hpp>
+#include <opencv2/video/tracking.hpp>
 
 #include "../core/synthetic_face.hpp"
 #include "face/landmarks.hpp"
 #include "flow/driver_flow.hpp"
+#include "flow/variational_refinement.hpp"
 #include "math/rof.hpp"
 #include "math/tps.hpp"
 #include "transfer/deformation_transfer.hpp"
@@ -121,6 +123,37 @@ void BM_Relight(benchmark::State& state) {
   for (auto _ : state) benchmark::DoNotOptimize(relight(frontal, visible, m));
 }
 BENCHMARK(BM_Relight)->Unit(benchmark::kMillisecond);
+
+// The driver flow's variational refinement at its half-size grid (97 x 122, the config's
+// weights and iterations): arg 1 ours, 0 OpenCV's VariationalRefinement (the same flow).
+void BM_VariationalRefinement(benchmark::State& state) {
+  const test::TemplateFixture& T = fixture();
+  cv::Mat1b texture, from, to;
+  cv::cvtColor(test::grid_texture(T.grid.size()), texture, cv::COLOR_BGR2GRAY);
+  cv::resize(texture, from, {97, 122}, 0, 0, cv::INTER_AREA);
+  const cv::Mat shift = (cv::Mat_<double>(2, 3) << 1, 0.01, 0.6, -0.01, 1, 0.4);
+  cv::warpAffine(from, to, shift, from.size(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+  const DriverFlowParams p = DriverFlowParams::from_config(T.config);
+  VariationalRefinement ours(
+      {float(p.alpha), float(p.delta), float(p.gamma), p.fixed_point_iterations, p.sor_iterations});
+  const cv::Ptr<cv::VariationalRefinement> opencv = cv::VariationalRefinement::create();
+  opencv->setAlpha(float(p.alpha));
+  opencv->setDelta(float(p.delta));
+  opencv->setGamma(float(p.gamma));
+  opencv->setFixedPointIterations(p.fixed_point_iterations);
+  opencv->setSorIterations(p.sor_iterations);
+  const cv::Mat2f init(from.size(), cv::Vec2f(0.3f, 0.2f));
+  cv::Mat2f flow;
+  for (auto _ : state) {
+    init.copyTo(flow);
+    if (state.range(0))
+      ours.refine(from, to, flow);
+    else
+      opencv->calc(from, to, flow);
+    benchmark::DoNotOptimize(flow.data);
+  }
+}
+BENCHMARK(BM_VariationalRefinement)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 
 }  // namespace
 
