@@ -3,7 +3,8 @@
 // vectors are packed in one array (dlib allocates each separately and adds it through a BLAS
 // call), each cascade level first walks all its trees without branches (they read the same
 // pixels, so their leaves are independent), then adds the leaves in dlib's order, prefetching
-// a few trees ahead, from huge pages (a fit reads 4 MB of the 65 MB of leaves at random).
+// a few trees ahead, from huge pages (a fit reads 4 MB of the 65 MB of leaves at random, and
+// walks 1.3 MB of split nodes).
 // Same features, same additions in the same order: bit-identical results.
 #pragma once
 
@@ -51,7 +52,7 @@ class ShapePredictor {
   std::vector<std::vector<dlib::vector<float, 2>>> deltas_;
   std::size_t trees_ = 0;     ///< trees per cascade level
   std::size_t splits_ = 0;    ///< split nodes per tree (a complete tree: leaves = splits + 1)
-  std::vector<Split> nodes_;  ///< [level][tree][node], breadth first as dlib stores them
+  HugeVector<Split> nodes_;   ///< [level][tree][node], breadth first as dlib stores them
   HugeVector<float> leaves_;  ///< [level][tree][leaf][shape coordinate] (read at random)
 };
 
