@@ -31,14 +31,33 @@ void replicate_border(cv::Mat1f& p) {
 
 // d/dx and d/dy of a padded plane by central differences ([-1 0 1], OpenCV's Sobel of
 // aperture 1), into the interiors of padded planes (null: not wanted).
-void central_differences(const cv::Mat1f& p, cv::Mat1f* dx, cv::Mat1f* dy) {
+PERSONA_SIMD_DISPATCH void central_differences(const cv::Mat1f& p, cv::Mat1f* dx, cv::Mat1f* dy) {
   const int w = p.cols - 2, h = p.rows - 2;
   for (int i = 1; i <= h; ++i) {
-    const float *up = p[i - 1], *row = p[i], *down = p[i + 1];
-    if (dx)
-      for (int j = 1; j <= w; ++j) (*dx)(i, j) = row[j + 1] - row[j - 1];
-    if (dy)
-      for (int j = 1; j <= w; ++j) (*dy)(i, j) = down[j] - up[j];
+    const float* __restrict up = p[i - 1] + 1, * __restrict row = p[i] + 1, * __restrict down = p[i + 1] + 1;
+    if (dx) {
+      float* __restrict d = (*dx)[i] + 1;
+      for (int j = 0; j < w; ++j) d[j] = row[j + 1] - row[j - 1];
+    }
+    if (dy) {
+      float* __restrict d = (*dy)[i] + 1;
+      for (int j = 0; j < w; ++j) d[j] = down[j] - up[j];
+    }
+  }
+}
+
+// The inverses of the data term's three normalisations, from the padded derivative planes.
+PERSONA_SIMD_DISPATCH void inverse_norms(const cv::Mat1f* d[5], cv::Mat1f* inv[3], float zeta2) {
+  const int w = d[0]->cols - 2, h = d[0]->rows - 2;
+  for (int i = 1; i <= h; ++i) {
+    const float* __restrict ix = (*d[0])[i] + 1, * __restrict iy = (*d[1])[i] + 1, * __restrict ixx = (*d[2])[i] + 1, * __restrict ixy = (*d[3])[i] + 1, * __restrict iyy = (*d[4])[i] + 1;
+    float* __restrict n = (*inv[0])[i] + 1, * __restrict nx = (*inv[1])[i] + 1, * __restrict ny = (*inv[2])[i] + 1;
+#pragma GCC ivdep
+    for (int j = 0; j < w; ++j) {
+      n[j] = 1 / (ix[j] * ix[j] + iy[j] * iy[j] + zeta2);
+      nx[j] = 1 / (ixx[j] * ixx[j] + ixy[j] * ixy[j] + zeta2);
+      ny[j] = 1 / (iyy[j] * iyy[j] + ixy[j] * ixy[j] + zeta2);
+    }
   }
 }
 
@@ -251,15 +270,9 @@ void VariationalRefinement::refine(const cv::Mat& from, const cv::Mat& to, cv::M
   replicate_border(dy_);
   central_differences(dx_, &dxx_, &dxy_);
   central_differences(dy_, nullptr, &dyy_);
-  const float zeta2 = p_.zeta * p_.zeta;
-  for (int i = 1; i <= h; ++i)
-    for (int j = 1; j <= w; ++j) {
-      const float ix = dx_(i, j), iy = dy_(i, j), ixx = dxx_(i, j), ixy = dxy_(i, j),
-                  iyy = dyy_(i, j);
-      inv_[0](i, j) = 1 / (ix * ix + iy * iy + zeta2);
-      inv_[1](i, j) = 1 / (ixx * ixx + ixy * ixy + zeta2);
-      inv_[2](i, j) = 1 / (iyy * iyy + ixy * ixy + zeta2);
-    }
+  const cv::Mat1f* derivatives[5] = {&dx_, &dy_, &dxx_, &dxy_, &dyy_};
+  cv::Mat1f* inverses[3] = {&inv_[0], &inv_[1], &inv_[2]};
+  inverse_norms(derivatives, inverses, p_.zeta * p_.zeta);
   split(dx_, P.ix), split(dy_, P.iy), split(diff_, P.iz);
   split(dxx_, P.ixx), split(dxy_, P.ixy), split(dyy_, P.iyy);
   split(dxz_, P.ixz), split(dyz_, P.iyz);
