@@ -297,6 +297,8 @@ DriverFlow::DriverFlow(const PersonaModel& driver, const DriverFlowParams& param
       params_(params),
       shape_(frontalization_shape(FaceShape{driver.mean_depth, driver.mask}, driver.mean_fiducials,
                                   driver.grid)),
+      tps_(fiducials49(driver.mean_fiducials), params.tps_lambda),
+      tps_nodes_(tps_, driver.grid.size(), params.tps_step),
       refine_(VariationalParams{static_cast<float>(params.alpha), static_cast<float>(params.delta),
                                 static_cast<float>(params.gamma), params.fixed_point_iterations,
                                 params.sor_iterations}) {
@@ -346,15 +348,11 @@ const DriverFlow::Result& DriverFlow::process(const cv::Mat& frame,
   gray8_.convertTo(r.frontal, CV_32F);
 
   // The initial flow: the TPS taking the mean fiducials to where this frame's are on the grid.
-  std::vector<cv::Point2f> mean;
   std::vector<cv::Point2f>& now = r.fiducials;
   now.clear();
-  for (int i : kFiducialIndices) {
-    mean.push_back(driver_.mean_fiducials[i]);
+  for (int i : kFiducialIndices)
     now.push_back(invert_map(map, landmarks[i], driver_.mean_fiducials[i]));
-  }
-  const cv::Mat2f init = displacement_from_map(
-      ThinPlateSpline(mean, now, params_.tps_lambda).map(grid.size(), params_.tps_step));
+  const cv::Mat2f init = displacement_from_map(ThinPlateSpline(tps_, now).map(tps_nodes_));
 
   r.flow = flow(r.frontal, r.visible, init);
   r.delta = lift_flow(r.flow, driver_.mean_depth, grid);

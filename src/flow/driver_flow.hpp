@@ -11,6 +11,7 @@
 #include "config/config.hpp"
 #include "face/frontalize.hpp"
 #include "flow/variational_refinement.hpp"
+#include "math/tps.hpp"
 #include "model/persona_model.hpp"
 
 namespace persona {
@@ -73,6 +74,10 @@ class DriverFlow {
   const PersonaModel& driver_;
   DriverFlowParams params_;
   FrontalizationShape shape_;
+  // The initial flow's TPS starts from the driver's mean fiducials every frame: its system is
+  // factorised and its radial basis tabulated at the grid's nodes once.
+  TpsSystem tps_;
+  TpsNodes tps_nodes_;
   VariationalRefinement refine_;
   cv::Mat1f weight_;  // the face mask, feathered: flow is trusted inside the face
   // Per-frame buffers, kept so a frame allocates none of them.

@@ -68,24 +68,56 @@ PERSONA_SIMD_DISPATCH void add_radial_row(const double* cx, const double* cy, co
   }
 }
 
+// The basis values r2 log(r2) (twice phi) of the n points at x = 0 .. width-1 of one row,
+// point by point: add_radial_row()'s values, for add_basis_row() to read.
+PERSONA_SIMD_DISPATCH void radial_row(const double* cx, const double* cy, int n, double y,
+                                      const double* __restrict xs, int width,
+                                      double* __restrict out) {
+  for (int k = 0; k < n; ++k) {
+    const double dy = y - cy[k], dy2 = dy * dy, c = cx[k];
+    double* __restrict f = out + static_cast<size_t>(k) * width;
+    for (int x = 0; x < width; ++x) {
+      const double dx = xs[x] - c;
+      const double r2 = dx * dx + dy2;
+      f[x] = r2 * log_vec(r2);
+    }
+  }
+}
+
+// add_radial_row() from tabulated basis values: the same sums in the same order.
+PERSONA_SIMD_DISPATCH void add_basis_row(const double* __restrict basis, const double* wx,
+                                         const double* wy, int n, int width, double* __restrict ax,
+                                         double* __restrict ay) {
+  for (int k = 0; k < n; ++k) {
+    const double u = wx[k] * 0.5, v = wy[k] * 0.5;
+    const double* __restrict f = basis + static_cast<size_t>(k) * width;
+    for (int x = 0; x < width; ++x) {
+      ax[x] += u * f[x];
+      ay[x] += v * f[x];
+    }
+  }
+}
+
 [[noreturn]] void bad(const std::string& what) {
   throw std::invalid_argument("thin-plate spline: " + what);
 }
 
 }  // namespace
 
-ThinPlateSpline::ThinPlateSpline(const std::vector<cv::Point2f>& src,
-                                 const std::vector<cv::Point2f>& dst, double lambda) {
+struct TpsSystem::Factors {
+  Eigen::MatrixXd K, Kl;   // the kernel matrix, and with lambda on its diagonal
+  Eigen::MatrixXd Q1, Q2;  // P = [Q1 Q2] R
+  Eigen::Matrix3d R;
+  Eigen::LLT<Eigen::MatrixXd> llt;  // of Q2^T Kl Q2 (n > 3)
+};
+
+TpsSystem::TpsSystem(const std::vector<cv::Point2f>& src, double lambda) {
   const int n = static_cast<int>(src.size());
-  if (src.size() != dst.size())
-    bad(std::to_string(src.size()) + " source points but " + std::to_string(dst.size()) +
-        " destination points");
   if (n < 3) bad("needs at least 3 control points, got " + std::to_string(n));
   if (!std::isfinite(lambda) || lambda < 0)
     bad("lambda must be finite and >= 0, got " + std::to_string(lambda));
   for (int i = 0; i < n; ++i)
-    if (!std::isfinite(src[i].x) || !std::isfinite(src[i].y) || !std::isfinite(dst[i].x) ||
-        !std::isfinite(dst[i].y))
+    if (!std::isfinite(src[i].x) || !std::isfinite(src[i].y))
       bad("control point " + std::to_string(i) + " is not finite");
 
   // Collinearity: the affine part is undetermined when the centred source points span
@@ -110,16 +142,17 @@ ThinPlateSpline::ThinPlateSpline(const std::vector<cv::Point2f>& src,
 
   ctrl_.resize(n);
   for (int i = 0; i < n; ++i) ctrl_[i] = {src[i].x, src[i].y};
-
-  Eigen::MatrixXd K(n, n), P(n, 3), d(n, 2);
+  factors_ = std::make_unique<Factors>();
+  Factors& f = *factors_;
+  f.K.resize(n, n);
+  Eigen::MatrixXd P(n, 3);
   for (int i = 0; i < n; ++i) {
     for (int j = i + 1; j < n; ++j) {
       const double dx = ctrl_[i].x - ctrl_[j].x, dy = ctrl_[i].y - ctrl_[j].y;
-      K(i, j) = K(j, i) = phi_r2(dx * dx + dy * dy);
+      f.K(i, j) = f.K(j, i) = phi_r2(dx * dx + dy * dy);
     }
-    K(i, i) = 0;
+    f.K(i, i) = 0;
     P.row(i) << 1, ctrl_[i].x, ctrl_[i].y;
-    d.row(i) << dst[i].x, dst[i].y;
   }
   // Solve the saddle-point system on the null space of P^T instead of as one indefinite
   // (n+3)^2 system: with P = [Q1 Q2] R, w = Q2 g and
@@ -129,25 +162,54 @@ ThinPlateSpline::ThinPlateSpline(const std::vector<cv::Point2f>& src,
   // stays well conditioned for huge lambda where the full system does not.
   const Eigen::HouseholderQR<Eigen::MatrixXd> qr(P);
   const Eigen::MatrixXd Q = qr.householderQ();
-  const Eigen::MatrixXd Q1 = Q.leftCols(3), Q2 = Q.rightCols(n - 3);
-  Eigen::MatrixXd Kl = K;
-  Kl.diagonal().array() += lambda;
-  Eigen::MatrixXd W = Eigen::MatrixXd::Zero(n, 2);
+  f.Q1 = Q.leftCols(3);
+  f.Q2 = Q.rightCols(n - 3);
+  f.Kl = f.K;
+  f.Kl.diagonal().array() += lambda;
   if (n > 3) {
-    const Eigen::LLT<Eigen::MatrixXd> llt(Q2.transpose() * Kl * Q2);
-    if (llt.info() != Eigen::Success) bad("the system is singular (coincident control points)");
-    W = Q2 * llt.solve(Q2.transpose() * d);
+    f.llt.compute(f.Q2.transpose() * f.Kl * f.Q2);
+    if (f.llt.info() != Eigen::Success) bad("the system is singular (coincident control points)");
   }
-  const Eigen::Matrix3d R = qr.matrixQR().topRows(3).triangularView<Eigen::Upper>();
-  const Eigen::MatrixXd a = R.triangularView<Eigen::Upper>().solve(Q1.transpose() * (d - Kl * W));
+  f.R = qr.matrixQR().topRows(3).triangularView<Eigen::Upper>();
+}
+
+TpsSystem::~TpsSystem() = default;
+TpsSystem::TpsSystem(TpsSystem&&) noexcept = default;
+TpsSystem& TpsSystem::operator=(TpsSystem&&) noexcept = default;
+
+ThinPlateSpline::ThinPlateSpline(const std::vector<cv::Point2f>& src,
+                                 const std::vector<cv::Point2f>& dst, double lambda) {
+  if (src.size() != dst.size())
+    bad(std::to_string(src.size()) + " source points but " + std::to_string(dst.size()) +
+        " destination points");
+  *this = ThinPlateSpline(TpsSystem(src, lambda), dst);
+}
+
+ThinPlateSpline::ThinPlateSpline(const TpsSystem& system, const std::vector<cv::Point2f>& dst) {
+  const int n = system.size();
+  if (static_cast<int>(dst.size()) != n)
+    bad(std::to_string(n) + " source points but " + std::to_string(dst.size()) +
+        " destination points");
+  Eigen::MatrixXd d(n, 2);
+  for (int i = 0; i < n; ++i) {
+    if (!std::isfinite(dst[i].x) || !std::isfinite(dst[i].y))
+      bad("control point " + std::to_string(i) + " is not finite");
+    d.row(i) << dst[i].x, dst[i].y;
+  }
+  const TpsSystem::Factors& f = *system.factors_;
+  Eigen::MatrixXd W = Eigen::MatrixXd::Zero(n, 2);
+  if (n > 3) W = f.Q2 * f.llt.solve(f.Q2.transpose() * d);
+  const Eigen::MatrixXd a =
+      f.R.triangularView<Eigen::Upper>().solve(f.Q1.transpose() * (d - f.Kl * W));
   if (!W.allFinite() || !a.allFinite())
     bad("the solution is not finite (degenerate control points)");
 
+  ctrl_ = system.points();
   w_.resize(n);
   for (int i = 0; i < n; ++i) w_[i] = {W(i, 0), W(i, 1)};
   for (int r = 0; r < 3; ++r)
     for (int c = 0; c < 2; ++c) affine_(r, c) = a(r, c);
-  energy_ = (W.transpose() * K * W).trace();
+  energy_ = (W.transpose() * f.K * W).trace();
 }
 
 cv::Point2f ThinPlateSpline::operator()(cv::Point2f p) const {
@@ -173,42 +235,49 @@ std::vector<int> nodes(int n, int step) {
   return v;
 }
 
-}  // namespace
-
-cv::Mat2f ThinPlateSpline::map(cv::Size size, int step) const {
+// The nodes of map(size, step): checks the arguments, and returns the step it uses.
+int map_nodes(cv::Size size, int step, std::vector<int>& nx, std::vector<int>& ny) {
   if (size.width <= 0 || size.height <= 0)
     throw std::invalid_argument("thin-plate spline: map size " + std::to_string(size.width) + "x" +
                                 std::to_string(size.height) + " is empty");
   if (step < 1) throw std::invalid_argument("thin-plate spline: map step must be >= 1");
   if (size.width < 2 || size.height < 2) step = 1;  // no cell to interpolate in
-  const int n = static_cast<int>(ctrl_.size());
-  const std::vector<int> nx = nodes(size.width, step), ny = nodes(size.height, step);
-  // Structure of arrays for the vectorised row kernel.
-  std::vector<double> cx(n), cy(n), wx(n), wy(n), xs(nx.begin(), nx.end());
-  for (int k = 0; k < n; ++k)
-    cx[k] = ctrl_[k].x, cy[k] = ctrl_[k].y, wx[k] = w_[k][0], wy[k] = w_[k][1];
+  nx = nodes(size.width, step);
+  ny = nodes(size.height, step);
+  return step;
+}
+
+// r exactly at the nodes: the affine part, then `add_radial(j, y, ax, ay)` adds node row j's
+// radial part. Rows in parallel.
+template <class AddRadial>
+cv::Mat2f at_nodes(const cv::Matx<double, 3, 2>& affine, const std::vector<int>& nx,
+                   const std::vector<int>& ny, const AddRadial& add_radial) {
   const int cols = static_cast<int>(nx.size());
-  // r exactly at the nodes (every pixel when step = 1).
   cv::Mat2f exact(static_cast<int>(ny.size()), cols);
   cv::parallel_for_(cv::Range(0, exact.rows), [&](const cv::Range& rows) {
     std::vector<double> ax(cols), ay(cols);
     for (int j = rows.start; j < rows.end; ++j) {
       const double y = ny[j];
       for (int i = 0; i < cols; ++i) {
-        ax[i] = affine_(0, 0) + affine_(1, 0) * xs[i] + affine_(2, 0) * y;
-        ay[i] = affine_(0, 1) + affine_(1, 1) * xs[i] + affine_(2, 1) * y;
+        const double x = nx[i];
+        ax[i] = affine(0, 0) + affine(1, 0) * x + affine(2, 0) * y;
+        ay[i] = affine(0, 1) + affine(1, 1) * x + affine(2, 1) * y;
       }
-      add_radial_row(cx.data(), cy.data(), wx.data(), wy.data(), n, y, xs.data(), cols, ax.data(),
-                     ay.data());
+      add_radial(j, y, ax.data(), ay.data());
       auto* row = exact.ptr<cv::Vec2f>(j);
       for (int i = 0; i < cols; ++i)
         row[i] = {static_cast<float>(ax[i]), static_cast<float>(ay[i])};
     }
   });
-  if (step == 1) return exact;
+  return exact;
+}
 
-  // Bilinear between the nodes: first along each node row to every column (once per node
-  // row, not per pixel row), then between the two node rows around each pixel row.
+// Every pixel of `size` from the exact values at the nodes, bilinearly: first along each node
+// row to every column (once per node row, not per pixel row), then between the two node rows
+// around each pixel row.
+cv::Mat2f between_nodes(const cv::Mat2f& exact, const std::vector<int>& nx,
+                        const std::vector<int>& ny, cv::Size size) {
+  const int cols = static_cast<int>(nx.size());
   std::vector<int> cell_x(size.width);
   std::vector<float> wx1(size.width);
   for (int x = 0, c = 0; x < size.width; ++x) {
@@ -236,6 +305,49 @@ cv::Mat2f ThinPlateSpline::map(cv::Size size, int step) const {
     for (int i = 0; i < n2; ++i) row[i] = (1 - wy) * top[i] + wy * bottom[i];
   }
   return out;
+}
+
+}  // namespace
+
+cv::Mat2f ThinPlateSpline::map(cv::Size size, int step) const {
+  std::vector<int> nx, ny;
+  step = map_nodes(size, step, nx, ny);
+  const int n = static_cast<int>(ctrl_.size()), cols = static_cast<int>(nx.size());
+  // Structure of arrays for the vectorised row kernel.
+  std::vector<double> cx(n), cy(n), wx(n), wy(n), xs(nx.begin(), nx.end());
+  for (int k = 0; k < n; ++k)
+    cx[k] = ctrl_[k].x, cy[k] = ctrl_[k].y, wx[k] = w_[k][0], wy[k] = w_[k][1];
+  const cv::Mat2f exact = at_nodes(affine_, nx, ny, [&](int, double y, double* ax, double* ay) {
+    add_radial_row(cx.data(), cy.data(), wx.data(), wy.data(), n, y, xs.data(), cols, ax, ay);
+  });
+  return step == 1 ? exact : between_nodes(exact, nx, ny, size);
+}
+
+TpsNodes::TpsNodes(const TpsSystem& system, cv::Size size, int step)
+    : ctrl_(system.points()), size_(size) {
+  map_nodes(size, step, nx_, ny_);
+  const int n = system.size(), cols = static_cast<int>(nx_.size());
+  std::vector<double> cx(n), cy(n), xs(nx_.begin(), nx_.end());
+  for (int k = 0; k < n; ++k) cx[k] = ctrl_[k].x, cy[k] = ctrl_[k].y;
+  basis_.resize(ny_.size() * n * cols);
+  for (size_t j = 0; j < ny_.size(); ++j)
+    radial_row(cx.data(), cy.data(), n, ny_[j], xs.data(), cols, &basis_[j * n * cols]);
+}
+
+cv::Mat2f ThinPlateSpline::map(const TpsNodes& nodes) const {
+  if (nodes.ctrl_ != ctrl_)
+    throw std::invalid_argument("thin-plate spline: nodes made for other control points");
+  const int n = static_cast<int>(ctrl_.size()), cols = static_cast<int>(nodes.nx_.size());
+  std::vector<double> wx(n), wy(n);
+  for (int k = 0; k < n; ++k) wx[k] = w_[k][0], wy[k] = w_[k][1];
+  const cv::Mat2f exact =
+      at_nodes(affine_, nodes.nx_, nodes.ny_, [&](int j, double, double* ax, double* ay) {
+        add_basis_row(&nodes.basis_[j * n * cols], wx.data(), wy.data(), n, cols, ax, ay);
+      });
+  return nodes.nx_.size() == static_cast<size_t>(nodes.size_.width) &&
+                 nodes.ny_.size() == static_cast<size_t>(nodes.size_.height)
+             ? exact
+             : between_nodes(exact, nodes.nx_, nodes.ny_, nodes.size_);
 }
 
 double ThinPlateSpline::bending_energy() const {

@@ -532,7 +532,11 @@ void ExpressionTexture::move_to_target(const std::vector<cv::Point2f>& target49)
   const cv::Size grid = average_band_[L - 1].size();
   const cv::Mat2f psi =
       ThinPlateSpline(target49, mean49_, params_.tps_lambda).map(grid, params_.tps_step);
-  uv_ = ThinPlateSpline(mean49_, target49, params_.tps_lambda).map(grid, params_.tps_step);
+  if (!uv_nodes_) {
+    uv_system_.emplace(mean49_, params_.tps_lambda);
+    uv_nodes_.emplace(*uv_system_, grid, params_.tps_step);
+  }
+  uv_ = ThinPlateSpline(*uv_system_, target49).map(*uv_nodes_);
   // psi where cv::resize reads a half-size map to upsample it: full-grid (2i + 0.5, 2j + 0.5).
   const cv::Size half((grid.width + 1) / 2, (grid.height + 1) / 2);
   cv::Mat2f psi_half(half);

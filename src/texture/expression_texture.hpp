@@ -14,11 +14,13 @@
 #pragma once
 
 #include <cstdint>
+#include <optional>
 #include <vector>
 
 #include <opencv2/core.hpp>
 
 #include "config/config.hpp"
+#include "math/tps.hpp"
 #include "model/persona_model.hpp"
 #include "texture/pyramid.hpp"
 
@@ -143,6 +145,10 @@ class ExpressionTexture {
   std::vector<cv::Mat_<cv::Vec4b>> frontal_;
   std::vector<cv::Mat> uniform_image_;
   std::vector<cv::Point2f> mean49_;
+  // The texture coordinates' TPS starts from the mean fiducials every frame: factorised and
+  // tabulated at the grid's nodes on the first.
+  std::optional<TpsSystem> uv_system_;
+  std::optional<TpsNodes> uv_nodes_;
   std::vector<std::vector<cv::Point2f>> photo49_;  // F^i
   std::vector<double> smoothed_;
   std::vector<int> top_;

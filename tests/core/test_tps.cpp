@@ -8,6 +8,8 @@
 #include "math/tps.hpp"
 
 using persona::ThinPlateSpline;
+using persona::TpsNodes;
+using persona::TpsSystem;
 
 namespace {
 
@@ -118,6 +120,30 @@ TEST_CASE("TPS map() on a coarse grid stays close to the exact map, borders incl
   // The nodes themselves, the last row and column included, are exact.
   CHECK(cv::norm(coarse(243, 193) - exact(243, 193)) < 1e-4);
   CHECK(cv::norm(coarse(240, 192) - exact(240, 192)) < 1e-4);
+}
+
+TEST_CASE("TPS from a factorised system and tabulated nodes: the same maps to the bit", "[tps]") {
+  // The driver flow's use: one source (the mean fiducials), a new target every frame.
+  const auto src = scattered(49, 11);
+  const TpsSystem system(src, 10);
+  const cv::Size size(194, 244);
+  for (const int step : {1, 4, 7}) {
+    const TpsNodes nodes(system, size, step);
+    for (const unsigned seed : {1u, 2u, 3u}) {
+      const auto dst = perturbed(src, 3, seed);
+      const ThinPlateSpline whole(src, dst, 10), factorised(system, dst);
+      CHECK(factorised.bending_energy() == whole.bending_energy());
+      CHECK(factorised({31.5f, 77.25f}) == whole({31.5f, 77.25f}));
+      const cv::Mat2f a = whole.map(size, step), b = factorised.map(nodes);
+      REQUIRE(b.size() == size);
+      CHECK(cv::norm(a, b, cv::NORM_INF) == 0);
+    }
+  }
+  // Nodes are of their source points only.
+  const auto other = scattered(49, 12);
+  const TpsNodes theirs(TpsSystem(other, 10), size, 4);
+  CHECK_THROWS_AS(ThinPlateSpline(system, perturbed(src, 3, 1)).map(theirs), std::invalid_argument);
+  CHECK_THROWS_AS(ThinPlateSpline(system, std::vector<cv::Point2f>(48)), std::invalid_argument);
 }
 
 TEST_CASE("TPS: larger lambda lowers the bending energy", "[tps]") {

@@ -109,6 +109,30 @@ void BM_TpsMap(benchmark::State& state) {
 }
 BENCHMARK(BM_TpsMap)->Arg(1)->Arg(4)->Unit(benchmark::kMillisecond);
 
+// The driver flow's TPS a frame: fitted from the mean fiducials to this frame's and mapped
+// every 4 px. Arg 0: solved and evaluated whole; 1: from the factorised system and the basis
+// tabulated at the nodes (the same map).
+void BM_TpsFrame(benchmark::State& state) {
+  const test::TemplateFixture& T = fixture();
+  std::vector<cv::Point2f> from, to;
+  std::mt19937 rng(2);
+  std::uniform_real_distribution<float> jitter(-3.f, 3.f);
+  for (int i : kFiducialIndices) {
+    from.push_back(T.frontal.landmarks[i]);
+    to.push_back(T.frontal.landmarks[i] + cv::Point2f(jitter(rng), jitter(rng)));
+  }
+  const double lambda = T.config.real("tps.lambda", 0, 1e9);
+  const TpsSystem system(from, lambda);
+  const TpsNodes nodes(system, T.grid.size(), 4);
+  for (auto _ : state) {
+    if (state.range(0))
+      benchmark::DoNotOptimize(ThinPlateSpline(system, to).map(nodes));
+    else
+      benchmark::DoNotOptimize(ThinPlateSpline(from, to, lambda).map(T.grid.size(), 4));
+  }
+}
+BENCHMARK(BM_TpsFrame)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
+
 // Relighting onto a rank-4 appearance subspace (paper section 4) over the grid.
 void BM_Relight(benchmark::State& state) {
   const test::TemplateFixture& T = fixture();
