@@ -54,24 +54,91 @@ double rotation_difference_deg(const Pose& a, const Pose& b) {
   return std::acos(c) * kDeg;
 }
 
+namespace {
+
+// exp([w]x): the rotation by |w| about w.
+cv::Matx33d rotation_exp(const cv::Vec3d& w) {
+  const double theta = cv::norm(w);
+  if (theta < 1e-12) return cv::Matx33d::eye();
+  const cv::Vec3d k = w / theta;
+  const cv::Matx33d K(0, -k[2], k[1], k[2], 0, -k[0], -k[1], k[0], 0);
+  return cv::Matx33d::eye() + std::sin(theta) * K + (1 - std::cos(theta)) * (K * K);
+}
+
+double reprojection_cost(const std::vector<cv::Point3f>& model,
+                         const std::vector<cv::Point2f>& image, const Camera& cam,
+                         const Pose& pose) {
+  double sum = 0;
+  for (size_t i = 0; i < model.size(); ++i) {
+    const cv::Point2d d = pose.project(model[i], cam) - cv::Point2d(image[i]);
+    sum += d.dot(d);
+  }
+  return sum;
+}
+
+}  // namespace
+
+Pose refine_pose(const std::vector<cv::Point3f>& model, const std::vector<cv::Point2f>& image,
+                 const Camera& cam, Pose pose) {
+  // Levenberg-Marquardt on the squared reprojection error (OpenCV's SOLVEPNP_ITERATIVE's
+  // objective), the rotation updated on the left (R <- exp([w]x) R: the Jacobian of a camera
+  // point R X + t is [R X]x^T in w and I in t), with at most its 20 iterations.
+  double cost = reprojection_cost(model, image, cam, pose), damping = 1e-3;
+  for (int it = 0; it < 20; ++it) {
+    cv::Matx66d JtJ = cv::Matx66d::zeros();
+    cv::Vec6d Jtr = cv::Vec6d::all(0);
+    for (size_t i = 0; i < model.size(); ++i) {
+      const cv::Vec3d p = pose.R * cv::Vec3d(model[i].x, model[i].y, model[i].z);
+      const cv::Vec3d c = p + pose.t;
+      const double iz = 1 / c[2], f = cam.focal;
+      const double r[2] = {cam.centre.x + f * c[0] * iz - image[i].x,
+                           cam.centre.y + f * c[1] * iz - image[i].y};
+      // d(u, v)/d(camera point), then through the update: p x a for w, a for t.
+      const cv::Vec3d a[2] = {{f * iz, 0, -f * c[0] * iz * iz}, {0, f * iz, -f * c[1] * iz * iz}};
+      for (int k = 0; k < 2; ++k) {
+        const cv::Vec3d dw = p.cross(a[k]);
+        const cv::Vec6d j(dw[0], dw[1], dw[2], a[k][0], a[k][1], a[k][2]);
+        JtJ += j * j.t();
+        Jtr += r[k] * j;
+      }
+    }
+    // Damped steps until one lowers the cost (or the damping grows absurd: at the minimum).
+    bool improved = false;
+    double change = 0;
+    while (!improved && damping < 1e12) {
+      cv::Matx66d A = JtJ;
+      for (int k = 0; k < 6; ++k) A(k, k) *= 1 + damping;
+      cv::Vec6d step;
+      if (!cv::solve(A, -Jtr, step, cv::DECOMP_CHOLESKY)) break;
+      Pose next = pose;
+      next.R = rotation_exp({step[0], step[1], step[2]}) * pose.R;
+      next.t = pose.t + cv::Vec3d(step[3], step[4], step[5]);
+      const double next_cost = reprojection_cost(model, image, cam, next);
+      if (next_cost < cost) {
+        change = cost - next_cost;
+        pose = next, cost = next_cost, damping /= 10, improved = true;
+      } else {
+        damping *= 10;
+      }
+    }
+    if (!improved || change <= 1e-12 * cost) break;
+  }
+  return pose;
+}
+
 Pose solve_pose(const std::vector<cv::Point3f>& model, const std::vector<cv::Point2f>& image,
                 const Camera& cam, const Pose* initial) {
   if (model.size() != image.size() || model.size() < 6)
     throw std::invalid_argument("solve_pose: need >= 6 matching 2-D/3-D points");
+  if (initial) return refine_pose(model, image, cam, *initial);
   cv::Mat rvec, tvec;
-  if (initial) {
-    cv::Rodrigues(cv::Mat(initial->R), rvec);
-    tvec = cv::Mat(initial->t).clone();
-  } else {
-    cv::solvePnP(model, image, cam.matrix(), cv::noArray(), rvec, tvec, false, cv::SOLVEPNP_SQPNP);
-  }
-  cv::solvePnP(model, image, cam.matrix(), cv::noArray(), rvec, tvec, true, cv::SOLVEPNP_ITERATIVE);
+  cv::solvePnP(model, image, cam.matrix(), cv::noArray(), rvec, tvec, false, cv::SOLVEPNP_SQPNP);
   cv::Mat R;
   cv::Rodrigues(rvec, R);
   Pose p;
   p.R = cv::Matx33d(R);
   p.t = cv::Vec3d(tvec);
-  return p;
+  return refine_pose(model, image, cam, p);
 }
 
 double reprojection_rms(const std::vector<cv::Point3f>& model,

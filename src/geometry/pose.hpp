@@ -43,10 +43,16 @@ Pose pose_from_angles(const HeadAngles& a, const cv::Vec3d& t);
 /// Angle of the rotation taking a's orientation to b's, degrees.
 double rotation_difference_deg(const Pose& a, const Pose& b);
 
-/// Solves PnP (SQPnP, refined by Levenberg-Marquardt); with `initial`, only the refinement
-/// runs from it (tracking). Throws std::invalid_argument for fewer than 6 points.
+/// Solves PnP (SQPnP, refined by refine_pose()); with `initial`, only the refinement runs
+/// from it (tracking). Throws std::invalid_argument for fewer than 6 points.
 Pose solve_pose(const std::vector<cv::Point3f>& model, const std::vector<cv::Point2f>& image,
                 const Camera& cam, const Pose* initial = nullptr);
+
+/// The pose minimising the squared reprojection error near `pose`, by Levenberg-Marquardt
+/// (OpenCV's SOLVEPNP_ITERATIVE's objective and iteration limit, to the same minimum, in a
+/// quarter of its time: perf_kernels' BM_RefinePose).
+Pose refine_pose(const std::vector<cv::Point3f>& model, const std::vector<cv::Point2f>& image,
+                 const Camera& cam, Pose pose);
 
 /// RMS reprojection error of the points under the pose, pixels.
 double reprojection_rms(const std::vector<cv::Point3f>& model,

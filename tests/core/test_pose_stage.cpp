@@ -1,5 +1,10 @@
 #include <catch2/catch.hpp>
 
+#include <random>
+
+#include <opencv2/calib3d.hpp>
+
+#include "face/landmarks.hpp"
 #include "filters/pose.hpp"
 #include "synthetic_face.hpp"
 
@@ -41,4 +46,43 @@ TEST_CASE("pose stage: a head turning through +-40 deg yaw is followed within 1 
   CHECK(worst < 1.0);
   CHECK(frames == 80);
   CHECK(rec.camera.focal == Approx(cam.focal));
+}
+
+TEST_CASE("pose refinement: OpenCV's iterative PnP's minimum, from a tracked start", "[pose]") {
+  // The template's 49 fiducials seen at several poses with 1 px of landmark noise, each
+  // refined from a start a few degrees and centimetres off: the same minimum of the
+  // reprojection error as cv::solvePnP(SOLVEPNP_ITERATIVE) reaches from there.
+  test::TemplateFixture T;
+  std::vector<cv::Point3f> model;
+  for (int i : kFiducialIndices) model.push_back(T.frontal.landmarks3d[i]);
+  const Camera cam = Camera::for_image({1280, 720}, 1.2);
+  std::mt19937 rng(5);
+  std::normal_distribution<float> noise(0.f, 1.f);
+  for (const HeadAngles a : {HeadAngles{0, 0, 0}, HeadAngles{-35, 10, 5}, HeadAngles{30, -15, -8},
+                             HeadAngles{10, 25, 12}}) {
+    const Pose truth = pose_from_angles(a, {3, -2, 55});
+    std::vector<cv::Point2f> image;
+    for (const cv::Point3f& X : model) {
+      const cv::Point2d p = truth.project(X, cam);
+      image.emplace_back(float(p.x) + noise(rng), float(p.y) + noise(rng));
+    }
+    const Pose start =
+        pose_from_angles({a.yaw + 4, a.pitch - 3, a.roll + 2}, truth.t + cv::Vec3d(0.5, -0.4, 2));
+    const Pose ours = refine_pose(model, image, cam, start);
+    cv::Mat rvec, tvec = cv::Mat(start.t).clone(), R;
+    cv::Rodrigues(cv::Mat(start.R), rvec);
+    cv::solvePnP(model, image, cam.matrix(), cv::noArray(), rvec, tvec, true,
+                 cv::SOLVEPNP_ITERATIVE);
+    cv::Rodrigues(rvec, R);
+    Pose opencv;
+    opencv.R = cv::Matx33d(R);
+    opencv.t = cv::Vec3d(tvec);
+    INFO("yaw " << a.yaw << ": rms " << reprojection_rms(model, image, cam, ours) << " px ours, "
+                << reprojection_rms(model, image, cam, opencv) << " px OpenCV's");
+    CHECK(rotation_difference_deg(ours, opencv) < 1e-3);
+    CHECK(cv::norm(ours.t - opencv.t) < 1e-3);
+    CHECK(reprojection_rms(model, image, cam, ours) <=
+          reprojection_rms(model, image, cam, opencv) + 1e-9);
+    CHECK(rotation_difference_deg(ours, truth) < 1.0);
+  }
 }

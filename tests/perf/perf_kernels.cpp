@@ -4,6 +4,7 @@
 #include <random>
 
 #include <benchmark/benchmark.h>
+#include <opencv2/calib3d.hpp>
 #include <opencv2/core/utility.hpp>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/video/tracking.hpp>
@@ -12,6 +13,7 @@
 #include "face/landmarks.hpp"
 #include "flow/driver_flow.hpp"
 #include "flow/variational_refinement.hpp"
+#include "geometry/pose.hpp"
 #include "math/rof.hpp"
 #include "math/tps.hpp"
 #include "transfer/deformation_transfer.hpp"
@@ -147,6 +149,37 @@ void BM_Relight(benchmark::State& state) {
   for (auto _ : state) benchmark::DoNotOptimize(relight(frontal, visible, m));
 }
 BENCHMARK(BM_Relight)->Unit(benchmark::kMillisecond);
+
+// The pose stage's PnP a frame: the 49 fiducials (1 px of noise) from the last frame's pose.
+// Arg 1: refine_pose(); 0: cv::solvePnP(SOLVEPNP_ITERATIVE), the same minimum.
+void BM_RefinePose(benchmark::State& state) {
+  const test::TemplateFixture& T = fixture();
+  std::vector<cv::Point3f> model;
+  for (int i : kFiducialIndices) model.push_back(T.frontal.landmarks3d[i]);
+  const Camera cam = Camera::for_image({1280, 720}, 1.2);
+  const Pose truth = pose_from_angles({15, -5, 3}, {2, -1, 55});
+  std::mt19937 rng(3);
+  std::normal_distribution<float> noise(0.f, 1.f);
+  std::vector<cv::Point2f> image;
+  for (const cv::Point3f& X : model) {
+    const cv::Point2d p = truth.project(X, cam);
+    image.emplace_back(float(p.x) + noise(rng), float(p.y) + noise(rng));
+  }
+  const Pose start = pose_from_angles({16, -4, 3.5}, truth.t + cv::Vec3d(0.2, 0.1, 0.5));
+  cv::Mat r0, t0 = cv::Mat(start.t).clone(), rvec, tvec;
+  cv::Rodrigues(cv::Mat(start.R), r0);
+  for (auto _ : state) {
+    if (state.range(0)) {
+      benchmark::DoNotOptimize(refine_pose(model, image, cam, start));
+    } else {
+      r0.copyTo(rvec), t0.copyTo(tvec);
+      cv::solvePnP(model, image, cam.matrix(), cv::noArray(), rvec, tvec, true,
+                   cv::SOLVEPNP_ITERATIVE);
+      benchmark::DoNotOptimize(rvec.data);
+    }
+  }
+}
+BENCHMARK(BM_RefinePose)->Arg(0)->Arg(1)->Unit(benchmark::kMicrosecond);
 
 // The driver flow's variational refinement at its half-size grid (97 x 122, the config's
 // weights and iterations): arg 1 ours, 0 OpenCV's VariationalRefinement (the same flow).
