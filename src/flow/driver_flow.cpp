@@ -279,6 +279,41 @@ void limit_refinement(cv::Mat2f& flow, const cv::Mat2f& init, const cv::Mat1b& v
       max_px);
 }
 
+PERSONA_SIMD_DISPATCH void halve_flow(const cv::Mat2f& flow, cv::Mat2f& half) {
+  assert(flow.rows % 2 == 0 && flow.cols % 2 == 0);
+  half.create(flow.rows / 2, flow.cols / 2);
+  for (int v = 0; v < half.rows; ++v) {
+    const float* __restrict a = flow[2 * v][0].val, * __restrict b = flow[2 * v + 1][0].val;
+    float* __restrict out = half[v][0].val;
+    for (int i = 0; i < half.cols; ++i)
+      for (int c = 0; c < 2; ++c)
+        out[2 * i + c] =
+            (a[4 * i + c] + a[4 * i + 2 + c] + b[4 * i + c] + b[4 * i + 2 + c]) * 0.125f;
+  }
+}
+
+PERSONA_SIMD_DISPATCH void double_flow(const cv::Mat2f& half, cv::Mat2f& flow) {
+  const int w = half.cols, h = half.rows;
+  flow.create(2 * h, 2 * w);
+  std::vector<float> mixed(2 * (w + 2));
+  for (int y = 0; y < 2 * h; ++y) {
+    // The rows above and below this one's centre, and its weight on the lower.
+    const int i = y / 2, up = y % 2 ? i : std::max(i - 1, 0),
+              down = y % 2 ? std::min(i + 1, h - 1) : i;
+    const float wd = y % 2 ? 0.25f : 0.75f, wu = 1 - wd;
+    const float* __restrict a = half[up][0].val, * __restrict b = half[down][0].val;
+    float* __restrict m = mixed.data() + 2;  // m[-2, -1] and m[2w, 2w + 1] repeat the border
+    for (int k = 0; k < 2 * w; ++k) m[k] = 2 * (wu * a[k] + wd * b[k]);
+    m[-2] = m[0], m[-1] = m[1], m[2 * w] = m[2 * w - 2], m[2 * w + 1] = m[2 * w - 1];
+    float* __restrict out = flow[y][0].val;
+    for (int j = 0; j < w; ++j)
+      for (int c = 0; c < 2; ++c) {
+        out[4 * j + c] = 0.25f * m[2 * j - 2 + c] + 0.75f * m[2 * j + c];
+        out[4 * j + 2 + c] = 0.75f * m[2 * j + c] + 0.25f * m[2 * j + 2 + c];
+      }
+  }
+}
+
 namespace {
 
 // A flow's x and y scaled, as for a grid of another size (cv::multiply by a two-channel
@@ -324,11 +359,21 @@ cv::Mat2f DriverFlow::flow(const cv::Mat1f& frontal, const cv::Mat1b& visible,
     const double sx = double(small.width) / init.cols, sy = double(small.height) / init.rows;
     cv::resize(from8_, from_small_, small, 0, 0, cv::INTER_AREA);
     cv::resize(to8_, to_small_, small, 0, 0, cv::INTER_AREA);
-    cv::resize(init, flow_small_, small, 0, 0, cv::INTER_AREA);
-    scale_flow(flow_small_, float(sx), float(sy));
+    // The config's half size on an even grid in one pass each way (cv::resize took 0.07 ms).
+    const bool halved = params_.level == 1 && init.cols % 2 == 0 && init.rows % 2 == 0;
+    if (halved) {
+      halve_flow(init, flow_small_);
+    } else {
+      cv::resize(init, flow_small_, small, 0, 0, cv::INTER_AREA);
+      scale_flow(flow_small_, float(sx), float(sy));
+    }
     refine_.refine(from_small_, to_small_, flow_small_);
-    cv::resize(flow_small_, f, init.size(), 0, 0, cv::INTER_LINEAR);
-    scale_flow(f, float(1 / sx), float(1 / sy));
+    if (halved) {
+      double_flow(flow_small_, f);
+    } else {
+      cv::resize(flow_small_, f, init.size(), 0, 0, cv::INTER_LINEAR);
+      scale_flow(f, float(1 / sx), float(1 / sy));
+    }
   }
   limit_refinement(f, init, visible, weight_, static_cast<float>(params_.max_refinement_px));
   return f;

@@ -49,6 +49,15 @@ cv::Mat3f lift_flow(const cv::Mat2f& flow, const cv::Mat1f& depth, const Canonic
 void limit_refinement(cv::Mat2f& flow, const cv::Mat2f& init, const cv::Mat1b& visible,
                       const cv::Mat1f& weight, float max_px, bool simd = true);
 
+/// The flow on a grid of even size halved: the mean of each 2 x 2 block, in the half grid's
+/// pixels (cv::resize's INTER_AREA then a scaling by 1/2, in one pass).
+void halve_flow(const cv::Mat2f& flow, cv::Mat2f& half);
+
+/// A half grid's flow back on the whole grid: bilinear between the half grid's pixel centres
+/// (a whole pixel is a quarter or three quarters of the way between two; the border
+/// repeats), in the grid's pixels (cv::resize's INTER_LINEAR then a scaling by 2, in one pass).
+void double_flow(const cv::Mat2f& half, cv::Mat2f& flow);
+
 class DriverFlow {
  public:
   explicit DriverFlow(const PersonaModel& driver, const DriverFlowParams& params);

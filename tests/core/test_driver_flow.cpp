@@ -280,3 +280,26 @@ TEST_CASE("correspondence: a puppet that is the driver with a wider mouth, under
   CHECK(err / n < 0.5);
   CHECK(back / n < 0.5);
 }
+
+TEST_CASE("driver flow: the flow halved and doubled as cv::resize and a scaling make it",
+          "[driver_flow]") {
+  std::mt19937 rng(4);
+  std::uniform_real_distribution<float> value(-3.f, 3.f);
+  for (const cv::Size size : {cv::Size(194, 244), cv::Size(8, 6)}) {
+    cv::Mat2f flow(size);
+    for (auto& f : flow) f = cv::Vec2f(value(rng), value(rng));
+    cv::Mat2f half, expected;
+    halve_flow(flow, half);
+    cv::resize(flow, expected, {size.width / 2, size.height / 2}, 0, 0, cv::INTER_AREA);
+    expected *= 0.5;
+    REQUIRE(half.size() == expected.size());
+    CHECK(cv::norm(half, expected, cv::NORM_INF) < 1e-6);
+
+    cv::Mat2f doubled;
+    double_flow(half, doubled);
+    cv::resize(half, expected, size, 0, 0, cv::INTER_LINEAR);
+    expected *= 2;
+    REQUIRE(doubled.size() == size);
+    CHECK(cv::norm(doubled, expected, cv::NORM_INF) < 1e-5);
+  }
+}
