@@ -355,8 +355,30 @@ PERSONA_AVX2 void DeformationTransfer::magnitudes_avx2(const cv::Mat3f& delta, i
   FootTracks& tr = tracks_;
   const __m256 to_px = _mm256_set1_ps(static_cast<float>(params_.px_per_cm));
   const __m256 one = _mm256_set1_ps(1.f);
+  const int max_at = dsize.area() - W - 2;  // a tap's last element stays in the tables
+  constexpr int kPrefetchAhead = 16;        // pixels: two blocks (32 measured the same)
   int k = begin;
   for (; k + 8 <= end; k += 8) {
+    // The tables this block's lookups read lie mostly beyond L2 (the frames and the foot
+    // table take 1.7 MB each): where a block some way ahead starts its search (its pixels'
+    // last feet) is known, so its cache lines are asked for now.
+    if (k + kPrefetchAhead + 8 <= end) {
+      alignas(32) int at[8];
+      const __m256i fu = _mm256_cvttps_epi32(_mm256_max_ps(
+          _mm256_loadu_ps(tr.foot[0].data() + k + kPrefetchAhead), _mm256_setzero_ps()));
+      const __m256i fv = _mm256_cvttps_epi32(_mm256_max_ps(
+          _mm256_loadu_ps(tr.foot[1].data() + k + kPrefetchAhead), _mm256_setzero_ps()));
+      _mm256_store_si256(
+          reinterpret_cast<__m256i*>(at),
+          _mm256_min_epi32(_mm256_add_epi32(_mm256_mullo_epi32(fv, _mm256_set1_epi32(W)), fu),
+                           _mm256_set1_epi32(max_at)));
+      for (int j = 0; j < 8; ++j) {
+        _mm_prefetch(reinterpret_cast<const char*>(frames + at[j]), _MM_HINT_T0);
+        _mm_prefetch(reinterpret_cast<const char*>(frames + at[j] + W), _MM_HINT_T0);
+        _mm_prefetch(reinterpret_cast<const char*>(at_foot_.data() + at[j]), _MM_HINT_T0);
+        _mm_prefetch(reinterpret_cast<const char*>(at_foot_.data() + at[j] + W), _MM_HINT_T0);
+      }
+    }
     const __m256 bu = _mm256_loadu_ps(driver_pos_[0].data() + k);
     const __m256 bv = _mm256_loadu_ps(driver_pos_[1].data() + k);
     const Taps8 tb = taps8(dsize, W, bu, bv);
