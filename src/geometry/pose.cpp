@@ -65,6 +65,7 @@ cv::Matx33d rotation_exp(const cv::Vec3d& w) {
   return cv::Matx33d::eye() + std::sin(theta) * K + (1 - std::cos(theta)) * (K * K);
 }
 
+// The sum of the squared reprojection errors, px^2.
 double reprojection_cost(const std::vector<cv::Point3f>& model,
                          const std::vector<cv::Point2f>& image, const Camera& cam,
                          const Pose& pose) {
@@ -144,12 +145,7 @@ Pose solve_pose(const std::vector<cv::Point3f>& model, const std::vector<cv::Poi
 double reprojection_rms(const std::vector<cv::Point3f>& model,
                         const std::vector<cv::Point2f>& image, const Camera& cam,
                         const Pose& pose) {
-  double sum = 0;
-  for (size_t i = 0; i < model.size(); ++i) {
-    const cv::Point2d d = pose.project(model[i], cam) - cv::Point2d(image[i]);
-    sum += d.dot(d);
-  }
-  return std::sqrt(sum / std::max<size_t>(1, model.size()));
+  return std::sqrt(reprojection_cost(model, image, cam, pose) / std::max<size_t>(1, model.size()));
 }
 
 }  // namespace persona

@@ -22,9 +22,13 @@ inline cv::Mat2f add_position(const cv::Mat2f& d, float sign) {
 }
 
 /// x + d(x) at every pixel: the cv::remap map of a displacement field.
-inline cv::Mat2f map_from_displacement(const cv::Mat2f& d) { return add_position(d, 1.f); }
+inline cv::Mat2f map_from_displacement(const cv::Mat2f& d) {
+  return add_position(d, 1.f);
+}
 
 /// m(x) - x at every pixel: the displacement of a cv::remap map.
-inline cv::Mat2f displacement_from_map(const cv::Mat2f& m) { return add_position(m, -1.f); }
+inline cv::Mat2f displacement_from_map(const cv::Mat2f& m) {
+  return add_position(m, -1.f);
+}
 
 }  // namespace persona

@@ -95,16 +95,22 @@ void BM_FrontalMap(benchmark::State& state) {
 }
 BENCHMARK(BM_FrontalMap)->Unit(benchmark::kMillisecond);
 
-// The TPS of the 49 fiducials over the grid (eq. 1), exact every `step` px.
-void BM_TpsMap(benchmark::State& state) {
-  const test::TemplateFixture& T = fixture();
-  std::vector<cv::Point2f> from, to;
+// The template's 49 fiducials, and each moved by up to 3 px.
+void moved_fiducials(const test::TemplateFixture& T, std::vector<cv::Point2f>& from,
+                     std::vector<cv::Point2f>& to) {
   std::mt19937 rng(2);
   std::uniform_real_distribution<float> jitter(-3.f, 3.f);
   for (int i : kFiducialIndices) {
     from.push_back(T.frontal.landmarks[i]);
     to.push_back(T.frontal.landmarks[i] + cv::Point2f(jitter(rng), jitter(rng)));
   }
+}
+
+// The TPS of the 49 fiducials over the grid (eq. 1), exact every `step` px.
+void BM_TpsMap(benchmark::State& state) {
+  const test::TemplateFixture& T = fixture();
+  std::vector<cv::Point2f> from, to;
+  moved_fiducials(T, from, to);
   const ThinPlateSpline tps(from, to, T.config.real("tps.lambda", 0, 1e9));
   for (auto _ : state)
     benchmark::DoNotOptimize(tps.map(T.grid.size(), static_cast<int>(state.range(0))));
@@ -117,12 +123,7 @@ BENCHMARK(BM_TpsMap)->Arg(1)->Arg(4)->Unit(benchmark::kMillisecond);
 void BM_TpsFrame(benchmark::State& state) {
   const test::TemplateFixture& T = fixture();
   std::vector<cv::Point2f> from, to;
-  std::mt19937 rng(2);
-  std::uniform_real_distribution<float> jitter(-3.f, 3.f);
-  for (int i : kFiducialIndices) {
-    from.push_back(T.frontal.landmarks[i]);
-    to.push_back(T.frontal.landmarks[i] + cv::Point2f(jitter(rng), jitter(rng)));
-  }
+  moved_fiducials(T, from, to);
   const double lambda = T.config.real("tps.lambda", 0, 1e9);
   const TpsSystem system(from, lambda);
   const TpsNodes nodes(system, T.grid.size(), 4);
