@@ -131,15 +131,21 @@ Pose solve_pose(const std::vector<cv::Point3f>& model, const std::vector<cv::Poi
                 const Camera& cam, const Pose* initial) {
   if (model.size() != image.size() || model.size() < 6)
     throw std::invalid_argument("solve_pose: need >= 6 matching 2-D/3-D points");
+  // Tracking: from the last frame's pose, by our refinement (a frame's budget is a few ms).
   if (initial) return refine_pose(model, image, cam, *initial);
+  // A photo or a first frame: SQPnP, refined by OpenCV's LM. The model builder's poses stay
+  // OpenCV's: ours reach the same minimum on synthetic views (test_pose_stage.cpp), but built
+  // with them the held-out Obama models moved the self-reenactment by -0.23 (clip12) to
+  // +0.19 dB (clip03), a sensitivity of the builder not yet understood.
   cv::Mat rvec, tvec;
   cv::solvePnP(model, image, cam.matrix(), cv::noArray(), rvec, tvec, false, cv::SOLVEPNP_SQPNP);
+  cv::solvePnP(model, image, cam.matrix(), cv::noArray(), rvec, tvec, true, cv::SOLVEPNP_ITERATIVE);
   cv::Mat R;
   cv::Rodrigues(rvec, R);
   Pose p;
   p.R = cv::Matx33d(R);
   p.t = cv::Vec3d(tvec);
-  return refine_pose(model, image, cam, p);
+  return p;
 }
 
 double reprojection_rms(const std::vector<cv::Point3f>& model,

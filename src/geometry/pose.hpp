@@ -43,8 +43,8 @@ Pose pose_from_angles(const HeadAngles& a, const cv::Vec3d& t);
 /// Angle of the rotation taking a's orientation to b's, degrees.
 double rotation_difference_deg(const Pose& a, const Pose& b);
 
-/// Solves PnP (SQPnP, refined by refine_pose()); with `initial`, only the refinement runs
-/// from it (tracking). Throws std::invalid_argument for fewer than 6 points.
+/// Solves PnP (SQPnP, refined by OpenCV's Levenberg-Marquardt); with `initial`, only
+/// refine_pose() runs from it (tracking). Throws std::invalid_argument for fewer than 6 points.
 Pose solve_pose(const std::vector<cv::Point3f>& model, const std::vector<cv::Point2f>& image,
                 const Camera& cam, const Pose* initial = nullptr);
 
