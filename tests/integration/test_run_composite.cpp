@@ -158,9 +158,9 @@ TEST_CASE(
   INFO("mouth PSNR " << at(expression, "mouth_psnr") << " vs neutral " << at(neutral, "mouth_psnr")
                      << " dB, SSIM " << at(expression, "mouth_ssim") << " vs "
                      << at(neutral, "mouth_ssim"));
-  // Measured: 23.705 against 23.697 dB, SSIM 0.7516 against 0.7488 (runs are deterministic).
+  // Measured: 23.705 against 23.697 dB, SSIM 0.7518 against 0.7485 (runs are deterministic).
   // Held out the same way, clip05 gives 20.82 against 20.52 dB (SSIM 0.659 against 0.649)
-  // and clip12 20.97 against 20.92 (0.631 against 0.630).
+  // and clip12 20.97 against 20.92 (0.632 against 0.630).
   CHECK(at(expression, "mouth_psnr") > at(neutral, "mouth_psnr"));
   CHECK(at(expression, "mouth_ssim") > at(neutral, "mouth_ssim"));
   // The rest of the face is no worse for it.
