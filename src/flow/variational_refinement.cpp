@@ -6,6 +6,7 @@
 
 #include <opencv2/imgproc.hpp>
 
+#include "geometry/warp.hpp"
 #include "math/simd_dispatch.hpp"
 
 namespace persona {
@@ -34,7 +35,9 @@ void replicate_border(cv::Mat1f& p) {
 PERSONA_SIMD_DISPATCH void central_differences(const cv::Mat1f& p, cv::Mat1f* dx, cv::Mat1f* dy) {
   const int w = p.cols - 2, h = p.rows - 2;
   for (int i = 1; i <= h; ++i) {
-    const float* __restrict up = p[i - 1] + 1, * __restrict row = p[i] + 1, * __restrict down = p[i + 1] + 1;
+    const float* __restrict up = p[i - 1] + 1;
+    const float* __restrict row = p[i] + 1;
+    const float* __restrict down = p[i + 1] + 1;
     if (dx) {
       float* __restrict d = (*dx)[i] + 1;
       for (int j = 0; j < w; ++j) d[j] = row[j + 1] - row[j - 1];
@@ -50,8 +53,14 @@ PERSONA_SIMD_DISPATCH void central_differences(const cv::Mat1f& p, cv::Mat1f* dx
 PERSONA_SIMD_DISPATCH void inverse_norms(const cv::Mat1f* d[5], cv::Mat1f* inv[3], float zeta2) {
   const int w = d[0]->cols - 2, h = d[0]->rows - 2;
   for (int i = 1; i <= h; ++i) {
-    const float* __restrict ix = (*d[0])[i] + 1, * __restrict iy = (*d[1])[i] + 1, * __restrict ixx = (*d[2])[i] + 1, * __restrict ixy = (*d[3])[i] + 1, * __restrict iyy = (*d[4])[i] + 1;
-    float* __restrict n = (*inv[0])[i] + 1, * __restrict nx = (*inv[1])[i] + 1, * __restrict ny = (*inv[2])[i] + 1;
+    const float* __restrict ix = (*d[0])[i] + 1;
+    const float* __restrict iy = (*d[1])[i] + 1;
+    const float* __restrict ixx = (*d[2])[i] + 1;
+    const float* __restrict ixy = (*d[3])[i] + 1;
+    const float* __restrict iyy = (*d[4])[i] + 1;
+    float* __restrict n = (*inv[0])[i] + 1;
+    float* __restrict nx = (*inv[1])[i] + 1;
+    float* __restrict ny = (*inv[2])[i] + 1;
 #pragma GCC ivdep
     for (int j = 0; j < w; ++j) {
       n[j] = 1 / (ix[j] * ix[j] + iy[j] * iy[j] + zeta2);
@@ -111,6 +120,15 @@ namespace {
 
 using Planes = VariationalRefinement::Planes;
 
+// The smoothness weights of the four edges of colour c's pixels on a row, each at the row's
+// first element: its own to the right and below, its neighbours' from the left and above.
+struct Edges {
+  const float *right, *left, *down, *up;
+};
+Edges edges(const Planes& p, const Neighbours& nb, int c) {
+  return {p.wh[c][nb.r] + 1, nb.side(p.wh), p.wv[c][nb.r] + 1, nb.up(p.wv)};
+}
+
 // Colour c's smoothness weights alpha/2 / sqrt(|grad u|^2 + |grad v|^2 + eps^2), by forward
 // differences of the current flow (initial + increment), on the edges to the right and
 // lower neighbours (0 where the image ends: a replicated border's difference).
@@ -118,9 +136,18 @@ PERSONA_SIMD_DISPATCH void weights(Planes& p, int c, int h, int w, float alpha2,
   for (int i = 0; i < h; ++i) {
     const Neighbours nb{i + 1, colour_offset(i, c), 1 - c};
     const int r = nb.r, n = colour_count(w, i, c);
-    const float* __restrict fu = p.fu[c][r] + 1, * __restrict fv = p.fv[c][r] + 1, * __restrict du = p.du[c][r] + 1, * __restrict dv = p.dv[c][r] + 1;
-    const float* __restrict fu_r = nb.side(p.fu) + 1, * __restrict fv_r = nb.side(p.fv) + 1, * __restrict du_r = nb.side(p.du) + 1, * __restrict dv_r = nb.side(p.dv) + 1;
-    const float* __restrict fu_d = nb.down(p.fu), * __restrict fv_d = nb.down(p.fv), * __restrict du_d = nb.down(p.du), * __restrict dv_d = nb.down(p.dv);
+    const float* __restrict fu = p.fu[c][r] + 1;
+    const float* __restrict fv = p.fv[c][r] + 1;
+    const float* __restrict du = p.du[c][r] + 1;
+    const float* __restrict dv = p.dv[c][r] + 1;
+    const float* __restrict fu_r = nb.side(p.fu) + 1;
+    const float* __restrict fv_r = nb.side(p.fv) + 1;
+    const float* __restrict du_r = nb.side(p.du) + 1;
+    const float* __restrict dv_r = nb.side(p.dv) + 1;
+    const float* __restrict fu_d = nb.down(p.fu);
+    const float* __restrict fv_d = nb.down(p.fv);
+    const float* __restrict du_d = nb.down(p.du);
+    const float* __restrict dv_d = nb.down(p.dv);
     const float* __restrict right = p.has_right[c][r] + 1, * __restrict down = p.has_down[c][r] + 1;
     float* __restrict wh = p.wh[c][r] + 1, * __restrict wv = p.wv[c][r] + 1;
 #pragma GCC ivdep
@@ -144,16 +171,28 @@ PERSONA_SIMD_DISPATCH void system(Planes& p, int c, int h, int w, const Variatio
   for (int i = 0; i < h; ++i) {
     const Neighbours nb{i + 1, colour_offset(i, c), 1 - c};
     const int r = nb.r, n = colour_count(w, i, c);
-    const float* __restrict ix = p.ix[c][r] + 1, * __restrict iy = p.iy[c][r] + 1, * __restrict iz = p.iz[c][r] + 1;
-    const float* __restrict ixx = p.ixx[c][r] + 1, * __restrict ixy = p.ixy[c][r] + 1, * __restrict iyy = p.iyy[c][r] + 1;
+    const float* __restrict ix = p.ix[c][r] + 1;
+    const float* __restrict iy = p.iy[c][r] + 1;
+    const float* __restrict iz = p.iz[c][r] + 1;
+    const float* __restrict ixx = p.ixx[c][r] + 1;
+    const float* __restrict ixy = p.ixy[c][r] + 1;
+    const float* __restrict iyy = p.iyy[c][r] + 1;
     const float* __restrict ixz = p.ixz[c][r] + 1, * __restrict iyz = p.iyz[c][r] + 1;
-    const float* __restrict in = p.inv_n[c][r] + 1, * __restrict inx = p.inv_nx[c][r] + 1, * __restrict iny = p.inv_ny[c][r] + 1;
+    const float* __restrict in = p.inv_n[c][r] + 1;
+    const float* __restrict inx = p.inv_nx[c][r] + 1;
+    const float* __restrict iny = p.inv_ny[c][r] + 1;
     const float* __restrict du = p.du[c][r] + 1, * __restrict dv = p.dv[c][r] + 1;
     const float* __restrict fu = p.fu[c][r] + 1, * __restrict fv = p.fv[c][r] + 1;
     const float* __restrict fu_s = nb.side(p.fu), * __restrict fv_s = nb.side(p.fv);
-    const float* __restrict fu_u = nb.up(p.fu), * __restrict fv_u = nb.up(p.fv), * __restrict fu_d = nb.down(p.fu), * __restrict fv_d = nb.down(p.fv);
-    const float* __restrict wr = p.wh[c][r] + 1, * __restrict wl = nb.side(p.wh), * __restrict wd = p.wv[c][r] + 1, * __restrict wu = nb.up(p.wv);
-    float* __restrict ia11 = p.inv_a11[c][r] + 1, * __restrict a12 = p.a12[c][r] + 1, * __restrict ia22 = p.inv_a22[c][r] + 1;
+    const float* __restrict fu_u = nb.up(p.fu);
+    const float* __restrict fv_u = nb.up(p.fv);
+    const float* __restrict fu_d = nb.down(p.fu);
+    const float* __restrict fv_d = nb.down(p.fv);
+    const Edges e = edges(p, nb, c);
+    const float* __restrict wr = e.right, * __restrict wl = e.left, * __restrict wd = e.down, * __restrict wu = e.up;
+    float* __restrict ia11 = p.inv_a11[c][r] + 1;
+    float* __restrict a12 = p.a12[c][r] + 1;
+    float* __restrict ia22 = p.inv_a22[c][r] + 1;
     float* __restrict b1 = p.b1[c][r] + 1, * __restrict b2 = p.b2[c][r] + 1;
 #pragma GCC ivdep
     for (int k = 0; k < n; ++k) {
@@ -195,9 +234,15 @@ PERSONA_SIMD_DISPATCH void sor(Planes& p, int c, int h, int w, float omega) {
     const int r = nb.r, n = colour_count(w, i, c);
     float* __restrict du = p.du[c][r] + 1, * __restrict dv = p.dv[c][r] + 1;
     const float* __restrict us = nb.side(p.du), * __restrict vs = nb.side(p.dv);
-    const float* __restrict uu = nb.up(p.du), * __restrict vu = nb.up(p.dv), * __restrict ud = nb.down(p.du), * __restrict vd = nb.down(p.dv);
-    const float* __restrict wr = p.wh[c][r] + 1, * __restrict wl = nb.side(p.wh), * __restrict wd = p.wv[c][r] + 1, * __restrict wu = nb.up(p.wv);
-    const float* __restrict ia11 = p.inv_a11[c][r] + 1, * __restrict a12 = p.a12[c][r] + 1, * __restrict ia22 = p.inv_a22[c][r] + 1;
+    const float* __restrict uu = nb.up(p.du);
+    const float* __restrict vu = nb.up(p.dv);
+    const float* __restrict ud = nb.down(p.du);
+    const float* __restrict vd = nb.down(p.dv);
+    const Edges e = edges(p, nb, c);
+    const float* __restrict wr = e.right, * __restrict wl = e.left, * __restrict wd = e.down, * __restrict wu = e.up;
+    const float* __restrict ia11 = p.inv_a11[c][r] + 1;
+    const float* __restrict a12 = p.a12[c][r] + 1;
+    const float* __restrict ia22 = p.inv_a22[c][r] + 1;
     const float* __restrict b1 = p.b1[c][r] + 1, * __restrict b2 = p.b2[c][r] + 1;
     // This colour's pixels depend only on the other colour's.
 #pragma GCC ivdep
@@ -244,13 +289,8 @@ void VariationalRefinement::refine(const cv::Mat& from, const cv::Mat& to, cv::M
   // derivatives the data term uses) and their difference.
   from.convertTo(from_f_, CV_32F);
   to.convertTo(to_f_, CV_32F);
-  map_.create(flow.size());
-  for (int i = 0; i < h; ++i) {
-    const cv::Vec2f* f = flow[i];
-    cv::Vec2f* m = map_[i];
-    for (int j = 0; j < w; ++j) m[j] = cv::Vec2f(j + f[j][0], i + f[j][1]);
-  }
-  cv::remap(to_f_, warped_, map_, cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+  cv::remap(to_f_, warped_, map_from_displacement(flow), cv::noArray(), cv::INTER_LINEAR,
+            cv::BORDER_REPLICATE);
   for (int i = 0; i < h; ++i) {
     const float *a = from_f_[i], *b = warped_[i];
     const cv::Vec2f* f = flow[i];

@@ -3,9 +3,10 @@
 // under a robust penalty, normalised by the image gradient, plus a robust smoothness term,
 // linearised once around the initial flow and solved by lagged fixed-point iterations, each
 // a few red-black SOR sweeps. The same energy and discretisation as OpenCV's (its results to
-// within rounding: tests/core/test_variational_refinement.cpp), at a third of its time on
-// the driver's half-size grid: one pass builds a fixed-point iteration's system where
-// OpenCV makes six, and the setup (derivatives, layouts) is fused likewise.
+// within rounding: tests/core/test_variational_refinement.cpp), in two thirds of its time on
+// the driver's half-size grid (perf_kernels' BM_VariationalRefinement): everything stays in
+// the checkerboard layout, and one pass builds a fixed-point iteration's system where
+// OpenCV makes six.
 #pragma once
 
 #include <memory>
@@ -46,7 +47,6 @@ class VariationalRefinement {
   // 1 where a pixel has a right (lower) neighbour.
   cv::Mat1f mean_, diff_, dx_, dy_, dxx_, dxy_, dyy_, dxz_, dyz_, inv_[3], u_, v_, right_, down_;
   cv::Mat1f from_f_, to_f_, warped_;
-  cv::Mat2f map_;
 };
 
 }  // namespace persona

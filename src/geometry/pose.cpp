@@ -56,7 +56,8 @@ double rotation_difference_deg(const Pose& a, const Pose& b) {
 
 namespace {
 
-// exp([w]x): the rotation by |w| about w.
+// exp([w]x): the rotation by |w| about w (cv::Rodrigues, through its general interface, made
+// refine_pose() half as slow again: 28 against 18.5 us in BM_RefinePose).
 cv::Matx33d rotation_exp(const cv::Vec3d& w) {
   const double theta = cv::norm(w);
   if (theta < 1e-12) return cv::Matx33d::eye();

@@ -69,7 +69,8 @@ PERSONA_SIMD_DISPATCH void add_radial_row(const double* cx, const double* cy, co
 }
 
 // The basis values r2 log(r2) (twice phi) of the n points at x = 0 .. width-1 of one row,
-// point by point: add_radial_row()'s values, for add_basis_row() to read.
+// point by point: add_radial_row()'s values, for add_basis_row() to read (the map from a
+// table; add_radial_row() fuses the two for maps made once, with no table to keep).
 PERSONA_SIMD_DISPATCH void radial_row(const double* cx, const double* cy, int n, double y,
                                       const double* __restrict xs, int width,
                                       double* __restrict out) {
@@ -324,8 +325,7 @@ cv::Mat2f ThinPlateSpline::map(cv::Size size, int step) const {
 }
 
 TpsNodes::TpsNodes(const TpsSystem& system, cv::Size size, int step)
-    : ctrl_(system.points()), size_(size) {
-  map_nodes(size, step, nx_, ny_);
+    : ctrl_(system.points()), size_(size), step_(map_nodes(size, step, nx_, ny_)) {
   const int n = system.size(), cols = static_cast<int>(nx_.size());
   std::vector<double> cx(n), cy(n), xs(nx_.begin(), nx_.end());
   for (int k = 0; k < n; ++k) cx[k] = ctrl_[k].x, cy[k] = ctrl_[k].y;
@@ -344,10 +344,7 @@ cv::Mat2f ThinPlateSpline::map(const TpsNodes& nodes) const {
       at_nodes(affine_, nodes.nx_, nodes.ny_, [&](int j, double, double* ax, double* ay) {
         add_basis_row(&nodes.basis_[j * n * cols], wx.data(), wy.data(), n, cols, ax, ay);
       });
-  return nodes.nx_.size() == static_cast<size_t>(nodes.size_.width) &&
-                 nodes.ny_.size() == static_cast<size_t>(nodes.size_.height)
-             ? exact
-             : between_nodes(exact, nodes.nx_, nodes.ny_, nodes.size_);
+  return nodes.step_ == 1 ? exact : between_nodes(exact, nodes.nx_, nodes.ny_, nodes.size_);
 }
 
 double ThinPlateSpline::bending_energy() const {

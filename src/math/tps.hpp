@@ -50,6 +50,7 @@ class TpsNodes {
   std::vector<cv::Point2d> ctrl_;  // the points the basis is of
   cv::Size size_;
   std::vector<int> nx_, ny_;   // the node columns and rows
+  int step_;                   // the step they are at (1: every pixel)
   std::vector<double> basis_;  // [node row][point][node column]: 2 phi(|node - point|)
 };
 
