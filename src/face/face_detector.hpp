@@ -45,6 +45,19 @@ class FaceDetector {
   /// most max_side (0: the configured detect_max_side).
   std::vector<cv::Rect> detect(const cv::Mat1b& gray, int max_side = 0);
 
+  /// Begins a search of this frame spread over `steps` calls of spread_search_step(), so
+  /// that no frame pays for all of it: the HOG pyramid of detect(gray, max_side) split by
+  /// levels into `steps` runs of about the same cost (pixels), ascending (fewer runs when
+  /// the levels cannot be shared out so: the largest is a third of the search). Beginning a
+  /// search drops one under way.
+  void begin_spread_search(const cv::Mat1b& gray, int max_side, int steps);
+  /// True from begin_spread_search() until its last step has run or it is cancelled.
+  bool spread_search_running() const;
+  void cancel_spread_search();
+  /// Runs the search's next step. After the last, returns the boxes detect() finds in the
+  /// frame the search began with, to the pixel; nullopt before.
+  std::optional<std::vector<cv::Rect>> spread_search_step();
+
   /// A detector for another thread, sharing this one's landmark model.
   FaceDetector clone() const;
 

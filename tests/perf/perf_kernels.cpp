@@ -1,6 +1,8 @@
 // Google Benchmark of the hand-written per-frame kernels at the paper's grid (194 x 244) on
-// synthetic faces: `build/tests/perf/perf_kernels` (one thread; --benchmark_filter=...).
+// synthetic faces (the face search on the driver sample's first frame):
+// `build/tests/perf/perf_kernels` (one thread; --benchmark_filter=...).
 // `persona bench stages` times the stages on real footage; these isolate the kernels.
+#include <chrono>
 #include <random>
 
 #include <benchmark/benchmark.h>
@@ -10,10 +12,13 @@
 #include <opencv2/video/tracking.hpp>
 
 #include "../core/synthetic_face.hpp"
+#include "config/config.hpp"
+#include "face/face_detector.hpp"
 #include "face/landmarks.hpp"
 #include "flow/driver_flow.hpp"
 #include "flow/variational_refinement.hpp"
 #include "geometry/pose.hpp"
+#include "io/media/video_reader.hpp"
 #include "math/rof.hpp"
 #include "math/tps.hpp"
 #include "transfer/deformation_transfer.hpp"
@@ -212,6 +217,40 @@ void BM_VariationalRefinement(benchmark::State& state) {
   }
 }
 BENCHMARK(BM_VariationalRefinement)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
+
+// The track stage's periodic full-frame search (320 px, the driver sample's 512 x 512 first
+// frame): arg 0 detect() at once; N > 0 the search spread over N steps, the time of the
+// whole and, as `longest_ms`, of its costliest step: what the frame that runs it pays.
+void BM_FaceSearch(benchmark::State& state) {
+  const Config cfg = Config::load_default();
+  FaceDetector detector(DetectorParams::from_config(cfg));
+  const int max_side = static_cast<int>(cfg.integer("track.redetect_max_side", 80, 8192));
+  io::VideoReader reader(std::string(PERSONA_SAMPLES_DIR) + "/aoc/aoc.mp4");
+  cv::Mat bgr;
+  cv::Mat1b gray;
+  reader.read(bgr);
+  cv::cvtColor(bgr, gray, cv::COLOR_BGR2GRAY);
+  const int steps = static_cast<int>(state.range(0));
+  double longest = 0;
+  for (auto _ : state) {
+    if (steps == 0) {
+      benchmark::DoNotOptimize(detector.detect(gray, max_side));
+      continue;
+    }
+    double most = 0;
+    auto t0 = std::chrono::steady_clock::now();
+    detector.begin_spread_search(gray, max_side, steps);
+    while (detector.spread_search_running()) {
+      benchmark::DoNotOptimize(detector.spread_search_step());
+      const auto t1 = std::chrono::steady_clock::now();
+      most = std::max(most, std::chrono::duration<double, std::milli>(t1 - t0).count());
+      t0 = t1;
+    }
+    longest += most;
+  }
+  if (steps > 0) state.counters["longest_ms"] = longest / static_cast<double>(state.iterations());
+}
+BENCHMARK(BM_FaceSearch)->Arg(0)->Arg(1)->Arg(3)->Unit(benchmark::kMillisecond);
 
 }  // namespace
 
