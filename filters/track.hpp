@@ -1,9 +1,10 @@
 // track: the driver's 68 landmarks in every frame (DESIGN §4.2). Detection is expensive, so
 // the full frame is searched only at the start, after a loss and periodically at reduced
-// resolution (a face may appear elsewhere); otherwise the landmarks are fitted in a box
-// predicted from the previous frame's, with a re-detection in a crop around it when the fit
-// degrades. The landmarks are smoothed over time with One Euro filters. With several faces
-// in view the largest is followed (as persona build keeps the largest), said once on stderr.
+// resolution (a face may appear elsewhere), that search spread over a few frames so that no
+// frame pays for all of it; otherwise the landmarks are fitted in a box predicted from the
+// previous frame's, with a re-detection in a crop around it when the fit degrades. The
+// landmarks are smoothed over time with One Euro filters. With several faces in view the
+// largest is followed (as persona build keeps the largest), said once on stderr.
 #pragma once
 
 #include <array>
@@ -20,6 +21,7 @@ struct TrackParams {
   DetectorParams detect;
   int redetect_every = 30;      ///< frames between full-frame searches while tracking
   int redetect_max_side = 320;  ///< image size of the periodic full-frame search
+  int redetect_steps = 3;       ///< frames the periodic search is spread over
   double min_overlap = 0.5;     ///< IoU of the landmarks' box with the previous frame's below
                                 ///< which the fit has degraded
   double box_hold_iou = 0.9;    ///< the fitting box moves when the face's box overlaps it less
@@ -46,14 +48,20 @@ class TrackStage : public Stage {
   std::optional<std::vector<cv::Point2f>> detect_and_fit(const cv::Mat& image, const cv::Rect& area,
                                                          int max_side);
   cv::Rect predicted_box() const;
+  /// Runs this frame's share of the periodic search, begun when it is due. True when its
+  /// result set the fitting box anew, and last_ is fitted in it.
+  bool periodic_search(const cv::Mat& image);
+  void say_faces(std::size_t faces);
 
   TrackParams params_;
   FaceDetector detector_;
   double frame_dt_ = 1.0 / 30;
-  std::vector<cv::Point2f> last_;  // the last unsmoothed landmarks; empty when lost
-  cv::Rect box_;                   // where landmarks are fitted while tracking
-  cv::Rect2f box_from_landmarks_;  // detector box relative to the landmarks' bounding box
-  std::int64_t last_full_ = -1'000'000;
+  std::vector<cv::Point2f> last_;        // the last unsmoothed landmarks; empty when lost
+  cv::Rect box_;                         // where landmarks are fitted while tracking
+  cv::Rect2f box_from_landmarks_;        // detector box relative to the landmarks' bounding box
+  std::int64_t last_full_ = -1'000'000;  // the frame the last full search was due on
+  cv::Rect search_box_;          // the fitting box on the frame the periodic search began on
+  cv::Rect2f search_landmarks_;  // the landmarks' box on that frame
   std::array<OneEuroFilter, 2 * 68> filters_;
   int full_detections_ = 0, crop_detections_ = 0;
   std::int64_t frame_index_ = 0;     // of the frame being processed, for messages

@@ -56,6 +56,7 @@ TEST_CASE("puppet mesh: the Obama model's lips follow the AOC driver's",
   for (cv::Mat img; reader.read(img); ++rec.index) {
     rec.image = img;
     for (Stage* s : std::initializer_list<Stage*>{&track, &pose, &flow, &transfer}) s->process(rec);
+    INFO("frame " << rec.index << ", " << rec.landmarks.size() << " landmarks");
     REQUIRE(!rec.puppet_displacement.empty());
     if (rec.index % 10 == 0) {
       // The warm-started ROF of this frame against a fully converged solve of the same f.
