@@ -150,7 +150,7 @@ TEST_CASE(
   };
   INFO("PSNR " << at(neutral, "psnr") << " vs baseline " << at(neutral, "baseline_psnr")
                << ", SSIM " << at(neutral, "ssim") << " vs " << at(neutral, "baseline_ssim"));
-  // Measured: 20.7 dB against 14.9 dB, SSIM 0.741 against 0.686.
+  // Measured: 20.7 dB against 14.9 dB, SSIM 0.739 against 0.686.
   CHECK(at(neutral, "psnr") > at(neutral, "baseline_psnr") + 3);
   CHECK(at(neutral, "ssim") > at(neutral, "baseline_ssim") + 0.02);
   CHECK(neutral.at("self_reenactment").at("frames").get<int>() > 100);
@@ -158,9 +158,9 @@ TEST_CASE(
   INFO("mouth PSNR " << at(expression, "mouth_psnr") << " vs neutral " << at(neutral, "mouth_psnr")
                      << " dB, SSIM " << at(expression, "mouth_ssim") << " vs "
                      << at(neutral, "mouth_ssim"));
-  // Measured: 23.705 against 23.697 dB, SSIM 0.7518 against 0.7485 (runs are deterministic).
-  // Held out the same way, clip05 gives 20.82 against 20.52 dB (SSIM 0.659 against 0.649)
-  // and clip12 20.97 against 20.92 (0.632 against 0.630).
+  // Measured: 23.724 against 23.703 dB, SSIM 0.7524 against 0.7492 (runs are deterministic).
+  // Held out the same way, clip05 gives 20.83 against 20.51 dB (SSIM 0.658 against 0.648)
+  // and clip12 20.98 against 20.94 (0.632 against 0.630).
   CHECK(at(expression, "mouth_psnr") > at(neutral, "mouth_psnr"));
   CHECK(at(expression, "mouth_ssim") > at(neutral, "mouth_ssim"));
   // The rest of the face is no worse for it.
