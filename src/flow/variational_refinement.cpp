@@ -189,7 +189,10 @@ PERSONA_SIMD_DISPATCH void system(Planes& p, int c, int h, int w, const Variatio
     const float* __restrict fu_d = nb.down(p.fu);
     const float* __restrict fv_d = nb.down(p.fv);
     const Edges e = edges(p, nb, c);
-    const float* __restrict wr = e.right, * __restrict wl = e.left, * __restrict wd = e.down, * __restrict wu = e.up;
+    const float* __restrict wr = e.right;
+    const float* __restrict wl = e.left;
+    const float* __restrict wd = e.down;
+    const float* __restrict wu = e.up;
     float* __restrict ia11 = p.inv_a11[c][r] + 1;
     float* __restrict a12 = p.a12[c][r] + 1;
     float* __restrict ia22 = p.inv_a22[c][r] + 1;
@@ -239,7 +242,10 @@ PERSONA_SIMD_DISPATCH void sor(Planes& p, int c, int h, int w, float omega) {
     const float* __restrict ud = nb.down(p.du);
     const float* __restrict vd = nb.down(p.dv);
     const Edges e = edges(p, nb, c);
-    const float* __restrict wr = e.right, * __restrict wl = e.left, * __restrict wd = e.down, * __restrict wu = e.up;
+    const float* __restrict wr = e.right;
+    const float* __restrict wl = e.left;
+    const float* __restrict wd = e.down;
+    const float* __restrict wu = e.up;
     const float* __restrict ia11 = p.inv_a11[c][r] + 1;
     const float* __restrict a12 = p.a12[c][r] + 1;
     const float* __restrict ia22 = p.inv_a22[c][r] + 1;
