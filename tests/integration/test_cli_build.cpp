@@ -119,6 +119,9 @@ TEST_CASE("cli: Ctrl-C during a build leaves no partial model", "[cli]") {
               static_cast<char*>(nullptr));
       ::_exit(127);
     }
+    // The delay counts from the handler's installation, not from the start, which a loaded
+    // machine can make take longer than the delay itself.
+    REQUIRE(wait_until_catches(pid, SIGINT));
     std::this_thread::sleep_for(std::chrono::milliseconds(delay_ms));
     ::kill(pid, SIGINT);
     int status = 0;

@@ -1,7 +1,9 @@
 // The flow graph alone, with synthetic sources, stages and sinks.
+#include <algorithm>
 #include <atomic>
 #include <chrono>
-#include <random>
+#include <condition_variable>
+#include <mutex>
 #include <stdexcept>
 #include <thread>
 
@@ -37,10 +39,9 @@ class Sleeper final : public Stage {
   int fail_at_;
 };
 
-FrameSource counting_source(int frames, std::chrono::microseconds interval = 0us) {
-  return [frames, interval, n = 0](FrameRecord& r) mutable {
+FrameSource counting_source(int frames) {
+  return [frames, n = 0](FrameRecord& r) mutable {
     if (n == frames) return false;
-    if (interval > 0us) std::this_thread::sleep_for(interval);
     r.image = cv::Mat(8, 8, CV_8UC3, cv::Scalar::all(n % 256));
     r.pts = n++;
     r.arrival = FrameClock::now();
@@ -65,10 +66,11 @@ class Meeting {
   void first_started(std::int64_t index) {
     if (index == 1) met_ = true;
   }
-  /// false when the first stage never started frame 1 within the wait.
+  /// false when the first stage never started frame 1 within the wait (a watchdog: a graph
+  /// that overlaps them meets within microseconds, one that does not never does).
   bool second_waits(std::int64_t index) {
     if (index != 0) return true;
-    const auto until = std::chrono::steady_clock::now() + 10s;
+    const auto until = std::chrono::steady_clock::now() + 60s;
     while (!met_ && std::chrono::steady_clock::now() < until) std::this_thread::sleep_for(1ms);
     return met_;
   }
@@ -134,34 +136,130 @@ TEST_CASE("file policy: every frame comes out once, in order, through parallel s
   REQUIRE(s.stages[3].name == "encode");
 }
 
-TEST_CASE(
-    "live policy: a source faster than the graph drops stale frames, latency stays "
-    "bounded, order holds",
-    "[pipeline]") {
-  constexpr int kInFlight = 2;
-  constexpr auto kStage = 8ms;
-  Pipeline p(stages_of(std::make_unique<Sleeper>(kStage, true)),
-             {SourcePolicy::live, kInFlight, "capture", "write"});
-  p.configure({64, 48, 500});
-  std::int64_t last = -1;
+namespace {
+
+// A camera with a clock of its own, counted in frames: frame n exists once the camera has
+// captured n + 1 frames, and frames wait in its queue, oldest first, until they are read (a
+// file-like backlog if nobody drops them). Its clock is advanced by the stage, `per_frame`
+// camera frames per frame the stage processes, so "a source faster than the graph" holds
+// however fast or loaded the machine is, and staleness is counted in frames, not ms.
+class DeviceClock {
+ public:
+  DeviceClock(std::int64_t frames, std::int64_t per_frame)
+      : frames_(frames), per_frame_(per_frame) {}
+
+  /// The stage's frame: the camera captures `per_frame` more; with `wait_for_reader` the
+  /// call returns once the reader has read all it captured (a capture thread keeping up with
+  /// the device, as a live source's does). The wait is only a watchdog against a hang.
+  void tick(bool wait_for_reader) {
+    std::unique_lock lock(mutex_);
+    captured_ = std::min(frames_, captured_ + per_frame_);
+    changed_.notify_all();
+    if (wait_for_reader) changed_.wait_for(lock, 60s, [&] { return read_ == captured_; });
+  }
+  /// The next frame in capture order, waiting for the camera to capture it; false at the end.
+  bool read(FrameRecord& r) {
+    std::unique_lock lock(mutex_);
+    changed_.wait(lock, [&] { return read_ < captured_ || read_ == frames_; });
+    if (read_ == frames_) return false;
+    r.image = cv::Mat(8, 8, CV_8UC3, cv::Scalar::all(static_cast<double>(read_ % 256)));
+    r.pts = read_++;
+    r.arrival = FrameClock::now();
+    changed_.notify_all();
+    return true;
+  }
+  /// Frames the camera has captured so far.
+  std::int64_t captured() {
+    std::lock_guard lock(mutex_);
+    return captured_;
+  }
+
+ private:
+  std::mutex mutex_;
+  std::condition_variable changed_;
+  const std::int64_t frames_, per_frame_;
+  std::int64_t captured_ = 1, read_ = 0;
+};
+
+class TickStage final : public Stage {
+ public:
+  TickStage(DeviceClock& camera, bool wait_for_reader) : camera_(camera), wait_(wait_for_reader) {}
+  std::string name() const override { return "tick"; }
+  bool serial() const override { return true; }
+  FrameFormat configure(const FrameFormat& in) override { return in; }
+  void process(FrameRecord&) override { camera_.tick(wait_); }
+
+ private:
+  DeviceClock& camera_;
+  bool wait_;
+};
+
+struct CameraRun {
+  RunStats stats;
   bool ordered = true;
-  const RunStats& s = p.run(
-      counting_source(400, 1ms),
-      [&](const FrameRecord& r) {
-        ordered = ordered && r.pts > last;
-        last = r.pts;
-      },
-      [] { return false; });
-  REQUIRE(ordered);
-  REQUIRE(s.frames_in == 400);
-  REQUIRE(s.frames_dropped > 0);
+  std::int64_t most_stale = 0;  // camera frames captured after a frame before it was written
+};
+
+constexpr int kInFlight = 2;
+constexpr std::int64_t kCameraFrames = 400, kPerStageFrame = 4;
+
+// The camera, 4x faster than the graph's one serial stage, through a graph of `policy`.
+// The stage waits for a capture thread to keep up only where there is one (live).
+CameraRun run_camera(SourcePolicy policy) {
+  DeviceClock camera(kCameraFrames, kPerStageFrame);
+  Pipeline p(stages_of(std::make_unique<TickStage>(camera, policy == SourcePolicy::live)),
+             {policy, kInFlight, "capture", "write"});
+  p.configure({64, 48, 30});
+  CameraRun run;
+  std::int64_t last = -1;
+  run.stats = p.run([&](FrameRecord& r) { return camera.read(r); },
+                    [&](const FrameRecord& r) {
+                      run.ordered = run.ordered && r.pts > last;
+                      last = r.pts;
+                      run.most_stale = std::max(run.most_stale, camera.captured() - r.pts - 1);
+                    },
+                    [] { return false; });
+  return run;
+}
+
+// What the live policy promises, in frames. A frame enters the graph at most K + 1 camera
+// frames old (before a stage frame ends the capture thread has read all the camera had, all
+// but the one it is handing over), and between its entry and its writing at most
+// 2 * max_in_flight - 1 stage frames run, K camera frames each: the frames ahead of it, its
+// own, and the frames let in by the tokens the ones ahead hand back. Frames older than that
+// are dropped, so most of a source 4x faster than the graph never enters it.
+void require_live_bounds(const CameraRun& run) {
+  const RunStats& s = run.stats;
+  REQUIRE(run.ordered);
+  REQUIRE(s.frames_in == kCameraFrames);
   REQUIRE(s.frames_out + s.frames_dropped == s.frames_in);
-  // A file policy would queue the whole backlog (latency growing to ~400 x 1 ms); here a
-  // frame waits for at most the frames in flight ahead of it, plus its own stage. The bound
-  // allows for a slow, shared machine: it is an order of magnitude below the backlog.
-  const double bound_ms =
-      (kInFlight + 1) * std::chrono::duration<double, std::milli>(kStage).count();
-  REQUIRE(s.latency_ms.p99 < 3 * bound_ms);
+  REQUIRE(s.frames_out <= s.frames_in / 2);
+  REQUIRE(run.most_stale <= kPerStageFrame + 1 + kPerStageFrame * (2 * kInFlight - 1));
+}
+
+}  // namespace
+
+TEST_CASE(
+    "live policy: a source faster than the graph drops stale frames, a frame waits behind "
+    "at most the frames in flight, order holds",
+    "[pipeline]") {
+  require_live_bounds(run_camera(SourcePolicy::live));
+}
+
+// The same camera read by the file policy: nothing is dropped, the backlog waits in the
+// camera's queue and the frames written grow stale, hundreds of frames old.
+TEST_CASE("file policy: the same source queues its backlog instead", "[pipeline]") {
+  const CameraRun run = run_camera(SourcePolicy::file);
+  REQUIRE(run.ordered);
+  REQUIRE(run.stats.frames_dropped == 0);
+  REQUIRE(run.stats.frames_out == kCameraFrames);
+  REQUIRE(run.most_stale >= kCameraFrames / 2);
+}
+
+// The live bounds can fail: the file policy breaks them (Catch2 passes this test only when
+// an assertion in it fails).
+TEST_CASE("live bounds: the file policy fails them", "[pipeline][!shouldfail]") {
+  require_live_bounds(run_camera(SourcePolicy::file));
 }
 
 TEST_CASE("a failing stage ends the run with its error after the graph drains", "[pipeline]") {

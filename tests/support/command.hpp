@@ -79,6 +79,26 @@ inline std::string wait_for_output(const std::string& out) {
          "'*; do [ -s \"$f\" ] && break 2; done; sleep 0.2; done; ";
 }
 
+/// Waits (at most ~2 min, a watchdog) until process `pid` has a handler for `signal`
+/// (/proc/PID/status, SigCgt): a signal sent before it is installed takes its default
+/// action instead, and how long a process takes to get there depends on the machine's load.
+/// false if it never did, or the process is gone.
+inline bool wait_until_catches(pid_t pid, int signal) {
+  const std::string status = "/proc/" + std::to_string(pid) + "/status";
+  for (int i = 0; i < 1200; ++i) {
+    FILE* f = std::fopen(status.c_str(), "r");
+    if (!f) return false;
+    char line[256];
+    unsigned long long caught = 0;
+    while (std::fgets(line, sizeof line, f))
+      if (std::sscanf(line, "SigCgt: %llx", &caught) == 1) break;
+    std::fclose(f);
+    if (caught >> (signal - 1) & 1) return true;
+    ::usleep(100000);
+  }
+  return false;
+}
+
 /// A new empty folder of the system's temp directory, named for `name` (unique per call).
 inline std::filesystem::path fresh_dir(const std::string& name) {
   std::string path =
