@@ -22,8 +22,9 @@ class Stage {
   /// Stateful stages (tracking, temporal filters) see one frame at a time, in order;
   /// stateless ones may work on several frames at once.
   virtual bool serial() const = 0;
-  /// Called once before the first frame with what the stage will receive; returns what it
-  /// emits (a side-by-side render doubles the width).
+  /// Called before the first frame of a stream with what the stage will receive; returns
+  /// what it emits (a side-by-side render doubles the width). It starts a new stream: what a
+  /// stateful stage kept of earlier frames (smoothing, warm starts, a held frame) is dropped.
   virtual FrameFormat configure(const FrameFormat& input) = 0;
   virtual void process(FrameRecord& frame) = 0;
 };

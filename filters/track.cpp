@@ -51,6 +51,17 @@ TrackStage::TrackStage(const TrackParams& params) : params_(params), detector_(p
 
 FrameFormat TrackStage::configure(const FrameFormat& input) {
   frame_dt_ = input.fps > 0 ? 1.0 / input.fps : 1.0 / 30;
+  detector_.cancel_spread_search();
+  last_.clear();
+  box_ = {};
+  box_from_landmarks_ = {};
+  last_full_ = kNeverSearched;
+  search_box_ = {};
+  search_landmarks_ = {};
+  filters_ = {};
+  full_detections_ = crop_detections_ = 0;
+  frame_index_ = 0;
+  several_faces_said_ = false;
   return input;
 }
 

@@ -56,10 +56,11 @@ class TrackStage : public Stage {
   TrackParams params_;
   FaceDetector detector_;
   double frame_dt_ = 1.0 / 30;
-  std::vector<cv::Point2f> last_;        // the last unsmoothed landmarks; empty when lost
-  cv::Rect box_;                         // where landmarks are fitted while tracking
-  cv::Rect2f box_from_landmarks_;        // detector box relative to the landmarks' bounding box
-  std::int64_t last_full_ = -1'000'000;  // the frame the last full search was due on
+  std::vector<cv::Point2f> last_;  // the last unsmoothed landmarks; empty when lost
+  cv::Rect box_;                   // where landmarks are fitted while tracking
+  cv::Rect2f box_from_landmarks_;  // detector box relative to the landmarks' bounding box
+  static constexpr std::int64_t kNeverSearched = -1'000'000;
+  std::int64_t last_full_ = kNeverSearched;  // the frame the last full search was due on
   cv::Rect search_box_;          // the fitting box on the frame the periodic search began on
   cv::Rect2f search_landmarks_;  // the landmarks' box on that frame
   std::array<OneEuroFilter, 2 * 68> filters_;

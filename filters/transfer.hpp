@@ -16,7 +16,10 @@ class TransferStage : public Stage {
                 const TransferParams& params, const CorrespondenceParams& correspondence);
   std::string name() const override { return "transfer"; }
   bool serial() const override { return true; }
-  FrameFormat configure(const FrameFormat& input) override { return input; }
+  FrameFormat configure(const FrameFormat& input) override {
+    transfer_.reset();
+    return input;
+  }
   void process(FrameRecord& frame) override;
   const DeformationTransfer& transfer() const { return transfer_; }
 

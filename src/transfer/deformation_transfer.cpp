@@ -177,6 +177,11 @@ DeformationTransfer::DeformationTransfer(GridSurface driver, GridSurface puppet,
     plane->assign(n, 0.f);
 }
 
+void DeformationTransfer::reset() {
+  std::fill(tracks_.tracked.begin(), tracks_.tracked.end(), 0);
+  rof_ = RofState{};
+}
+
 // The raw magnitudes f of puppet mask pixels [begin, end), the loop of a frame: everywhere
 // without AVX2, and for the tail of the AVX2 loop (compiled for AVX2 as it stands this loop
 // runs no faster: the compiler vectorises within a pixel, not across pixels).

@@ -69,6 +69,8 @@ class DeformationTransfer {
   /// delta: the driver's translation field D on the driver grid (cm). Returns the puppet's
   /// displacement D^ f* on the puppet grid (cm); keeps the ROF state for the next frame.
   const cv::Mat3f& process(const cv::Mat3f& delta);
+  /// Forgets the previous frames: the next one starts its foot searches and ROF solve cold.
+  void reset();
 
   /// The last frame's raw magnitudes f (before denoising, cm), for tests and inspection.
   const cv::Mat1f& raw_magnitude() const { return raw_; }
