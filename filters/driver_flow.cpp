@@ -6,7 +6,10 @@ DriverFlowStage::DriverFlowStage(const PersonaModel& driver, const DriverFlowPar
     : flow_(driver, params) {}
 
 void DriverFlowStage::process(FrameRecord& frame) {
-  if (!frame.pose || frame.landmarks.empty()) {
+  // The pose stage gives only plausible poses; one from elsewhere is checked here, where the
+  // face is first projected.
+  if (!frame.pose || !plausible_pose(*frame.pose) || frame.landmarks.size() != 68) {
+    frame.pose.reset();
     frame.driver_delta.release();
     frame.driver_fiducials.clear();
     return;

@@ -20,6 +20,7 @@ PoseStage::PoseStage(const PersonaModel& driver, const PoseParams& params) : par
 }
 
 FrameFormat PoseStage::configure(const FrameFormat& input) {
+  frame_size_ = {input.width, input.height};
   camera_ = Camera::for_image({input.width, input.height}, params_.focal_factor);
   if (params_.focal_px > 0) camera_.focal = params_.focal_px;
   previous_.reset();
@@ -28,14 +29,23 @@ FrameFormat PoseStage::configure(const FrameFormat& input) {
 
 void PoseStage::process(FrameRecord& frame) {
   frame.camera = camera_;
-  if (frame.landmarks.empty()) {
+  std::vector<cv::Point2f> image;
+  if (frame.landmarks.size() == 68)
+    for (int i : kFiducialIndices) image.push_back(frame.landmarks[i]);
+  // Landmarks no face can have, or a fit that ended nowhere a head can be: no face.
+  if (!plausible_image_points(image, frame_size_)) {
+    frame.landmarks.clear();
     frame.pose.reset();
     previous_.reset();
     return;
   }
-  std::vector<cv::Point2f> image;
-  for (int i : kFiducialIndices) image.push_back(frame.landmarks[i]);
   previous_ = solve_pose(model_, image, camera_, previous_ ? &*previous_ : nullptr);
+  if (!plausible_pose(*previous_)) {
+    frame.landmarks.clear();
+    frame.pose.reset();
+    previous_.reset();
+    return;
+  }
   // The turned head's pose still warm-starts the next frame's.
   const HeadAngles a = head_angles(*previous_);
   if (std::abs(a.yaw) <= params_.max_angle_deg && std::abs(a.pitch) <= params_.max_angle_deg)

@@ -34,6 +34,7 @@ class PoseStage : public Stage {
   PoseParams params_;
   std::vector<cv::Point3f> model_;  // the driver's 49 fiducials in 3-D, cm
   Camera camera_;
+  cv::Size frame_size_;
   std::optional<Pose> previous_;
 };
 

@@ -149,6 +149,38 @@ Pose solve_pose(const std::vector<cv::Point3f>& model, const std::vector<cv::Poi
   return p;
 }
 
+bool plausible_image_points(const std::vector<cv::Point2f>& points, cv::Size size) {
+  if (points.empty()) return false;
+  double mx = 0, my = 0;
+  for (const cv::Point2f& p : points) {
+    if (!std::isfinite(p.x) || !std::isfinite(p.y) || p.x < -size.width || p.x > 2.0 * size.width ||
+        p.y < -size.height || p.y > 2.0 * size.height)
+      return false;
+    mx += p.x;
+    my += p.y;
+  }
+  const double n = static_cast<double>(points.size());
+  mx /= n;
+  my /= n;
+  double a = 0, b = 0, c = 0;
+  for (const cv::Point2f& p : points) {
+    a += (p.x - mx) * (p.x - mx);
+    b += (p.x - mx) * (p.y - my);
+    c += (p.y - my) * (p.y - my);
+  }
+  a /= n, b /= n, c /= n;
+  const double smaller = (a + c) / 2 - std::sqrt((a - c) * (a - c) / 4 + b * b);
+  return smaller >= 1.0;
+}
+
+bool plausible_pose(const Pose& pose) {
+  for (int i = 0; i < 9; ++i)
+    if (!std::isfinite(pose.R.val[i])) return false;
+  constexpr double kFar = 1e4;  // cm
+  return pose.t[2] > 1 && pose.t[2] < kFar && std::abs(pose.t[0]) < kFar &&
+         std::abs(pose.t[1]) < kFar;
+}
+
 double reprojection_rms(const std::vector<cv::Point3f>& model,
                         const std::vector<cv::Point2f>& image, const Camera& cam,
                         const Pose& pose) {

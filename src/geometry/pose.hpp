@@ -54,6 +54,16 @@ Pose solve_pose(const std::vector<cv::Point3f>& model, const std::vector<cv::Poi
 Pose refine_pose(const std::vector<cv::Point3f>& model, const std::vector<cv::Point2f>& image,
                  const Camera& cam, Pose pose);
 
+/// Image points a face in a frame of `size` can have: finite, inside the frame grown by its
+/// size on every side (a face may be partly out of view), and spread both ways (the smaller
+/// eigenvalue of their covariance at least 1 px^2), not collapsed onto a point or a line,
+/// where PnP has no solution (OpenCV's SQPnP asserts on them).
+bool plausible_image_points(const std::vector<cv::Point2f>& points, cv::Size size);
+
+/// A pose a head in view can have: finite, the head between 1 cm and 100 m in front of the
+/// camera and within 100 m of its axis (projections then stay within integer pixels).
+bool plausible_pose(const Pose& pose);
+
 /// RMS reprojection error of the points under the pose, pixels.
 double reprojection_rms(const std::vector<cv::Point3f>& model,
                         const std::vector<cv::Point2f>& image, const Camera& cam, const Pose& pose);

@@ -1,5 +1,6 @@
 #include <catch2/catch.hpp>
 
+#include <limits>
 #include <random>
 
 #include <opencv2/calib3d.hpp>
@@ -85,4 +86,59 @@ TEST_CASE("pose refinement: OpenCV's iterative PnP's minimum, from a tracked sta
           reprojection_rms(model, image, cam, opencv) + 1e-9);
     CHECK(rotation_difference_deg(ours, truth) < 1.0);
   }
+}
+
+TEST_CASE("pose stage: landmarks no face can have give no face, and the next face is followed",
+          "[pose]") {
+  test::TemplateFixture T;
+  PersonaModel driver;
+  driver.grid = T.grid;
+  driver.mask = T.shape.mask;
+  driver.mean_depth = T.shape.depth;
+  driver.mean_fiducials = T.frontal.landmarks;
+  PoseStage stage(driver, PoseParams::from_config(T.config));
+  stage.configure({640, 480, 30});
+  const Camera cam = Camera::for_image({640, 480}, T.config.real("frontalize.focal_factor", 0, 10));
+  const Pose truth = pose_from_angles({10, 5, 0}, {1.0, 0.5, 45.0});
+  const std::vector<cv::Point2f> face = test::project_landmarks(T.frontal, truth, cam);
+
+  std::vector<std::pair<std::string, std::vector<cv::Point2f>>> bad;
+  bad.emplace_back("all at one point", std::vector<cv::Point2f>(68, {320, 240}));
+  std::vector<cv::Point2f> line;
+  for (int i = 0; i < 68; ++i) line.emplace_back(100 + 5.f * i, 120 + 2.5f * i);
+  bad.emplace_back("on a line", line);
+  auto nan = face;
+  nan[30].x = std::numeric_limits<float>::quiet_NaN();
+  bad.emplace_back("one not a number", nan);
+  auto far = face;
+  for (auto& p : far) p.x += 1e7f;
+  bad.emplace_back("far outside the frame", far);
+  bad.emplace_back("too few", std::vector<cv::Point2f>(face.begin(), face.begin() + 20));
+  for (const auto& [what, landmarks] : bad) {
+    INFO(what);
+    FrameRecord rec;
+    rec.landmarks = landmarks;
+    REQUIRE_NOTHROW(stage.process(rec));
+    CHECK_FALSE(rec.pose.has_value());
+    CHECK(rec.landmarks.empty());
+    // The face after it is solved afresh, as after a loss.
+    rec.landmarks = face;
+    stage.process(rec);
+    REQUIRE(rec.pose.has_value());
+    CHECK(rotation_difference_deg(*rec.pose, truth) < 0.5);
+  }
+}
+
+TEST_CASE("plausible poses: finite, in front of the camera, not beyond 100 m", "[pose]") {
+  Pose p;
+  CHECK(plausible_pose(p));
+  p.t[2] = -50;
+  CHECK_FALSE(plausible_pose(p));
+  p.t[2] = 0.5;
+  CHECK_FALSE(plausible_pose(p));
+  p.t = {0, 2e4, 50};
+  CHECK_FALSE(plausible_pose(p));
+  p = Pose{};
+  p.R(1, 1) = std::numeric_limits<double>::infinity();
+  CHECK_FALSE(plausible_pose(p));
 }
