@@ -141,9 +141,10 @@ TEST_CASE("run --preview with a display that does not answer: one warning line, 
 
 namespace {
 
-// A private X server on :97 for the --preview tests, bounded by timeout and killed at the
-// end whatever happens; `ready` is false where Xvfb or xwininfo is not installed. The tests
-// using it take turns through a lock (under ctest -j one would kill the other's server).
+// A private X server on :97 for the --preview tests, bounded by a watchdog (a sanitizer build
+// on a loaded machine runs for minutes) and killed at the end whatever happens; `ready` is
+// false where Xvfb or xwininfo is not installed. The tests using it take turns through a lock
+// (under ctest -j one would kill the other's server).
 struct Xvfb {
   int lock = ::open("/tmp/persona_test_xvfb97.lock", O_CREAT | O_RDWR | O_CLOEXEC, 0666);
   std::string pid;
@@ -154,9 +155,9 @@ struct Xvfb {
     // -noreset: by default the server resets when its last client leaves, and every probe
     // below is such a client; a run connecting during a reset is refused (Qt then aborts).
     pid =
-        lines_of(output_of("timeout 120 Xvfb :97 -nolisten tcp -noreset >/dev/null 2>&1 & echo $!"))
+        lines_of(output_of("timeout 900 Xvfb :97 -nolisten tcp -noreset >/dev/null 2>&1 & echo $!"))
             .at(0);
-    ready = sh("for i in $(seq 100); do xwininfo -root -display :97 >/dev/null 2>&1 && exit 0; "
+    ready = sh("for i in $(seq 600); do xwininfo -root -display :97 >/dev/null 2>&1 && exit 0; "
                "sleep 0.05; done; exit 1") == 0;
   }
   ~Xvfb() {
