@@ -33,19 +33,14 @@ void PoseStage::process(FrameRecord& frame) {
   if (frame.landmarks.size() == 68)
     for (int i : kFiducialIndices) image.push_back(frame.landmarks[i]);
   // Landmarks no face can have, or a fit that ended nowhere a head can be: no face.
-  if (!plausible_image_points(image, frame_size_)) {
+  const auto no_face = [&] {
     frame.landmarks.clear();
     frame.pose.reset();
     previous_.reset();
-    return;
-  }
+  };
+  if (!plausible_image_points(image, frame_size_)) return no_face();
   previous_ = solve_pose(model_, image, camera_, previous_ ? &*previous_ : nullptr);
-  if (!plausible_pose(*previous_)) {
-    frame.landmarks.clear();
-    frame.pose.reset();
-    previous_.reset();
-    return;
-  }
+  if (!plausible_pose(*previous_)) return no_face();
   // The turned head's pose still warm-starts the next frame's.
   const HeadAngles a = head_angles(*previous_);
   if (std::abs(a.yaw) <= params_.max_angle_deg && std::abs(a.pitch) <= params_.max_angle_deg)

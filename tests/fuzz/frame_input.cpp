@@ -19,10 +19,14 @@ class Bytes {
  public:
   Bytes(const std::uint8_t* data, std::size_t size) : data_(data), size_(size) {}
   std::uint8_t u8() { return at_ < size_ ? data_[at_++] : 0; }
-  std::uint16_t u16() { return static_cast<std::uint16_t>(u8() | u8() << 8); }
+  // Low byte first; the reads are sequenced (the operands of | are not).
+  std::uint16_t u16() {
+    const unsigned lo = u8();
+    return static_cast<std::uint16_t>(lo | static_cast<unsigned>(u8()) << 8);
+  }
   float f32() {
-    const std::uint32_t bits = static_cast<std::uint32_t>(u16()) | static_cast<std::uint32_t>(u16())
-                                                                       << 16;
+    const std::uint32_t lo = u16();
+    const std::uint32_t bits = lo | static_cast<std::uint32_t>(u16()) << 16;
     float f;
     std::memcpy(&f, &bits, sizeof f);
     return f;
