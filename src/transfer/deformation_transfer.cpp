@@ -166,7 +166,13 @@ DeformationTransfer::DeformationTransfer(GridSurface driver, GridSurface puppet,
       driver_pos_[0].push_back(float(t.offset % t.stride) + t.fx);
       driver_pos_[1].push_back(float(t.offset / t.stride) + t.fy);
       const cv::Vec3f x = bilinear(driver_.points[0], t);
-      for (int c = 0; c < 3; ++c) driver_at_[c].push_back(x[c]);
+      // The puppet's counterpart of x, M_P(F(B(x'))): read through the same tap as the foot
+      // point of a still driver is, so no motion gives exactly no displacement.
+      const AtFoot base = bilinear_packed(at_foot_.data(), t);
+      for (int c = 0; c < 3; ++c) {
+        driver_at_[c].push_back(x[c]);
+        base_[c].push_back(base.puppet_point[c]);
+      }
     }
   const size_t n = pixels_.size();
   tracks_.tracked.assign(n, 0);
@@ -188,7 +194,6 @@ void DeformationTransfer::reset() {
 void DeformationTransfer::magnitudes(const cv::Mat3f& delta, int begin, int end) {
   const float to_px = static_cast<float>(params_.px_per_cm);
   const Float3* D = float3s(delta);
-  const cv::Vec3f* P = puppet_.points[0];
   float* raw = raw_[0];
   FootTracks& tr = tracks_;
   for (int k = begin; k < end; ++k) {
@@ -227,10 +232,9 @@ void DeformationTransfer::magnitudes(const cv::Mat3f& delta, int begin, int end)
     const cv::Vec3f dir(d.v[0] * inv, d.v[1] * inv, d.v[2] * inv);
     for (int c = 0; c < 3; ++c) direction_[c][k] = dir[c];
     // In grid pixels, the units of the paper's mesh and of its ROF parameters.
-    const cv::Vec3f& p = P[i];
-    raw[i] = (dir[0] * (at.puppet_point[0] + offset[0] - p[0]) +
-              dir[1] * (at.puppet_point[1] + offset[1] - p[1]) +
-              dir[2] * (at.puppet_point[2] + offset[2] - p[2])) *
+    raw[i] = (dir[0] * (at.puppet_point[0] + offset[0] - base_[0][k]) +
+              dir[1] * (at.puppet_point[1] + offset[1] - base_[1][k]) +
+              dir[2] * (at.puppet_point[2] + offset[2] - base_[2][k])) *
              to_px;
   }
 }
@@ -337,15 +341,6 @@ PERSONA_AVX2 inline void cross8(const __m256* a, const __m256* b, __m256* out) {
   out[2] = _mm256_fmsub_ps(a[0], b[1], _mm256_mul_ps(a[1], b[0]));
 }
 
-// A float field of a struct of the array `base` for the eight elements `index`.
-template <class T>
-PERSONA_AVX2 inline __m256 field8(const T* base, __m256i index, int float_offset) {
-  constexpr int N = sizeof(T) / sizeof(float);
-  const __m256i at = _mm256_add_epi32(_mm256_mullo_epi32(index, _mm256_set1_epi32(N)),
-                                      _mm256_set1_epi32(float_offset));
-  return _mm256_i32gather_ps(reinterpret_cast<const float*>(base), at, 4);
-}
-
 }  // namespace
 
 // The loop of magnitudes() eight pixels at a time: the same steps, its lookups as gathers
@@ -356,7 +351,6 @@ PERSONA_AVX2 void DeformationTransfer::magnitudes_avx2(const cv::Mat3f& delta, i
   const int W = dsize.width;
   const Float3* D = float3s(delta);
   const SurfaceFrame* frames = driver_.frames.data();
-  const Float3* P = float3s(puppet_.points);
   FootTracks& tr = tracks_;
   const __m256 to_px = _mm256_set1_ps(static_cast<float>(params_.px_per_cm));
   const __m256 one = _mm256_set1_ps(1.f);
@@ -461,13 +455,13 @@ PERSONA_AVX2 void DeformationTransfer::magnitudes_avx2(const cv::Mat3f& delta, i
     for (int c = 0; c < 3; ++c)
       off3[c] = _mm256_blendv_ps(off3[c], _mm256_add_ps(off3[c], _mm256_fmadd_ps(kkv[c], s, kv[c])),
                                  turn);
-    // f = D^ . (target - P(x')), in grid pixels.
+    // f = D^ . (target - M_P(F(B(x')))), in grid pixels.
     const __m256i pix = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(pixels_.data() + k));
     const __m256 inv_len = _mm256_div_ps(one, len);
     __m256 dir[3], rel[3];
     for (int c = 0; c < 3; ++c) {
       dir[c] = _mm256_mul_ps(d[c], inv_len);
-      rel[c] = _mm256_sub_ps(_mm256_add_ps(foot[c], off3[c]), field8(P, pix, c));
+      rel[c] = _mm256_sub_ps(_mm256_add_ps(foot[c], off3[c]), _mm256_loadu_ps(base_[c].data() + k));
     }
     const __m256 f = _mm256_mul_ps(dot8(dir, rel), to_px);
     // The tracks as vectors (a lane without motion is marked untracked: the rest of its

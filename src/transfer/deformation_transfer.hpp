@@ -6,8 +6,11 @@
 // For each puppet vertex x' (driver position x = B(x')): q = M_D(x) + D(x) is located on the
 // driver's mesh as its foot point (s, t) plus the offset r = q - M_D(s, t); the puppet's
 // counterpart of q is M_P(F(s, t)) + R r, R turning the driver's normal at (s, t) into the
-// puppet's at F(s, t); D' = that - M_P(x'), f = D^ . D' with D^ = D / |D|, denoised by ROF
-// (Huber, TV) to f*; the mesh is M_P + D^ f*. The paper takes the nearest driver *vertex* to
+// puppet's at F(s, t); D' = that - M_P(F(x)), f = D^ . D' with D^ = D / |D|, denoised by ROF
+// (Huber, TV) to f*; the mesh is M_P + D^ f*. Both ends of D' go through the same flow F, as
+// the paper's pair (M_P(u', v'), M_P(s', t')) with (u', v') = F(u, v): F and B are separate
+// flows, F(B(x')) != x', and a base point of M_P(x') would move a still driver's puppet by
+// that round trip's error. The paper takes the nearest driver *vertex* to
 // q; the continuous foot point and the carried offset make the transfer exact for sub-pixel
 // and out-of-surface motion (driver = puppet gives back D itself) while keeping the paper's
 // magnitude adjustment for motion along the face.
@@ -91,10 +94,10 @@ class DeformationTransfer {
   GridCorrespondence corr_;
   TransferParams params_;
   // Fixed per pair, for each puppet mask pixel x' (row-major index `pixels_[k]`), planar:
-  // its driver position B(x') (u, v: on the driver grid, clamped to it) and the driver's
-  // mean mesh there.
+  // its driver position x = B(x') (u, v: on the driver grid, clamped to it), the driver's
+  // mean mesh there and the puppet's mean mesh at F(x), the base point of D'.
   std::vector<int> pixels_;
-  std::vector<float> driver_pos_[2], driver_at_[3];
+  std::vector<float> driver_pos_[2], driver_at_[3], base_[3];
   // On the driver grid, what the loop reads at a foot point, packed: the puppet's point
   // and normal at F (composed once per pair) and the driver's normal.
   struct AtFoot {

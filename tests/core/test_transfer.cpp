@@ -15,6 +15,22 @@ CanonicalGrid flat_grid(int w, int h) {
   return g;
 }
 
+// The blink's pair: a flat driver, the puppet 1.5x taller about the eye's centre (row 30 ->
+// row 50). B is F's inverse, or wobbles about it by up to `wobble` grid px, as two flows
+// estimated apart do, so that F(B(x')) != x'.
+GridCorrespondence stretch(float wobble) {
+  GridCorrespondence c;
+  c.driver_to_puppet.create(60, 60);
+  for (int v = 0; v < 60; ++v)
+    for (int u = 0; u < 60; ++u) c.driver_to_puppet(v, u) = {float(u), 50 + 1.5f * (v - 30)};
+  c.puppet_to_driver.create(100, 60);
+  for (int v = 0; v < 100; ++v)
+    for (int u = 0; u < 60; ++u)
+      c.puppet_to_driver(v, u) = {u + wobble * std::sin(0.7f * v + 0.3f * u),
+                                  30 + (v - 50) / 1.5f + wobble * std::cos(0.5f * u - 0.9f * v)};
+  return c;
+}
+
 }  // namespace
 
 TEST_CASE("transfer: the paper's blink closes a 1.5x taller eye by 1.5x the motion", "[transfer]") {
@@ -29,13 +45,7 @@ TEST_CASE("transfer: the paper's blink closes a 1.5x taller eye by 1.5x the moti
   delta(lid).setTo(cv::Vec3f(0, -eye_cm, 0));  // +y is up: the lid moves down
 
   // Puppet: the same face 1.5x taller about the eye centre (row 30 -> row 50).
-  GridCorrespondence c;
-  c.driver_to_puppet.create(60, 60);
-  for (int v = 0; v < 60; ++v)
-    for (int u = 0; u < 60; ++u) c.driver_to_puppet(v, u) = {float(u), 50 + 1.5f * (v - 30)};
-  c.puppet_to_driver.create(100, 60);
-  for (int v = 0; v < 100; ++v)
-    for (int u = 0; u < 60; ++u) c.puppet_to_driver(v, u) = {float(u), 30 + (v - 50) / 1.5f};
+  const GridCorrespondence c = stretch(0);
 
   TransferParams params;
   params.px_per_cm = pg.px_per_cm;
@@ -60,6 +70,44 @@ TEST_CASE("transfer: the paper's blink closes a 1.5x taller eye by 1.5x the moti
   CHECK(checked > 60);
   // Where the driver does not move, neither does the puppet.
   CHECK(cv::norm(out.row(10)) < 1e-3);
+}
+
+TEST_CASE("transfer: F(B(x')) != x': no motion moves nothing, a motion keeps its magnitude",
+          "[transfer]") {
+  const CanonicalGrid dg = flat_grid(60, 60), pg = flat_grid(60, 100);
+  const GridSurface driver = grid_surface(cv::Mat1f::zeros(60, 60), cv::Mat1b(60, 60, 255), dg);
+  const GridSurface puppet = grid_surface(cv::Mat1f::zeros(100, 60), cv::Mat1b(100, 60, 255), pg);
+  const GridCorrespondence c = stretch(0.4f);
+  TransferParams params;
+  params.px_per_cm = pg.px_per_cm;
+  params.rof.iterations = 0;           // the raw magnitudes f are judged
+  const cv::Rect inner(8, 8, 44, 84);  // puppet pixels whose B stays inside the driver grid
+
+  SECTION("a driver all but still (the whole face 1e-4 cm down): the puppet moves 1.5e-4 cm") {
+    DeformationTransfer transfer(driver, puppet, c, params);
+    transfer.process(cv::Mat3f(60, 60, cv::Vec3f(0, -1e-4f, 0)));
+    cv::Mat1f err = cv::abs(transfer.raw_magnitude()(inner) - 1.5e-4f) * pg.px_per_cm;
+    double worst;
+    cv::minMaxLoc(err, nullptr, &worst);
+    INFO("worst |f - 1.5e-4 cm|: " << worst << " grid px");
+    CHECK(worst < 0.01);
+  }
+  SECTION("the blink: the puppet's upper lid travels its own eye height, 1.5 cm") {
+    cv::Mat3f delta = cv::Mat3f::zeros(60, 60);
+    delta(cv::Rect(15, 23, 31, 5)).setTo(cv::Vec3f(0, -1, 0));
+    DeformationTransfer transfer(driver, puppet, c, params);
+    transfer.process(delta);
+    int checked = 0;
+    for (int v = 0; v < 100; ++v)
+      for (int u = 20; u <= 40; ++u) {
+        const float dv = c.puppet_to_driver(v, u)[1];
+        if (dv < 24 || dv > 26) continue;
+        INFO("puppet vertex (" << u << ", " << v << ")");
+        CHECK(transfer.raw_magnitude()(v, u) == Approx(1.5).margin(0.01 / pg.px_per_cm));
+        ++checked;
+      }
+    CHECK(checked > 50);
+  }
 }
 
 TEST_CASE("transfer: driver = puppet gives back the driver's deformation", "[transfer]") {
