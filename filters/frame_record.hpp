@@ -5,6 +5,7 @@
 
 #include <chrono>
 #include <cstdint>
+#include <limits>
 #include <memory>
 #include <optional>
 #include <vector>
@@ -25,12 +26,17 @@ struct FrameRecord {
   std::vector<double> stage_ms;    // milliseconds spent in each stage, by stage position
   // The puppetry stages add their results here (landmarks, pose, flow, mesh, texture).
   std::vector<cv::Point2f> landmarks;  // track: the driver's 68 landmarks; empty: no face
-  std::optional<Pose> pose;            // pose: the driver's head in the camera
-  Camera camera;                       // pose: the camera assumed for the frame
-  cv::Mat3f driver_delta;              // driver_flow: 3-D translation field on the driver mesh (cm)
+  // track: the first frame of a face's track (found anew: at the start, after a loss or a shot
+  // cut). The stages after it forget what earlier frames left them (warm starts, smoothing).
+  bool new_track = false;
+  std::optional<Pose> pose;  // pose: the driver's head in the camera
+  Camera camera;             // pose: the camera assumed for the frame
+  cv::Mat3f driver_delta;    // driver_flow: 3-D translation field on the driver mesh (cm)
   std::vector<cv::Point2f> driver_fiducials;  // driver_flow: the 49 fiducials on the driver grid
   cv::Mat3f puppet_displacement;  // transfer: displacement of the puppet's mean mesh (cm)
-  cv::Mat3f texture;              // texture: the puppet's texture for this frame (BGR, 0-255)
+  // transfer: its roughness over the driver's (transfer/roughness.hpp); NaN: no face
+  double roughness = std::numeric_limits<double>::quiet_NaN();
+  cv::Mat3f texture;     // texture: the puppet's texture for this frame (BGR, 0-255)
   cv::Mat2f texture_uv;  // texture: where `texture` holds each mean-grid point; empty: there
 };
 

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <atomic>
 #include <cassert>
+#include <cmath>
 #include <condition_variable>
 #include <exception>
 #include <mutex>
@@ -100,7 +101,7 @@ const RunStats& Pipeline::run(const FrameSource& source, const FrameSink& sink,
   const std::size_t n_stages = stages_.size();
   // Timing slots: source, each stage, sink.
   std::vector<std::vector<double>> stage_ms(n_stages + 2);
-  std::vector<double> latency_ms;
+  std::vector<double> latency_ms, roughness;
   stats_ = RunStats{};
   FirstError error;         // of a stage or the sink: frames still in flight are not written
   FirstError source_error;  // of the source: the frames before it still are
@@ -173,6 +174,7 @@ const RunStats& Pipeline::run(const FrameSource& source, const FrameSink& sink,
             sink(*r);
             r->stage_ms[n_stages + 1] = ms_since(t0);
             latency_ms.push_back(ms_since(r->arrival));
+            if (!std::isnan(r->roughness)) roughness.push_back(r->roughness);
             for (std::size_t s = 0; s < stage_ms.size(); ++s) stage_ms[s].push_back(r->stage_ms[s]);
             ++stats_.frames_out;
           } catch (...) {
@@ -250,6 +252,7 @@ const RunStats& Pipeline::run(const FrameSource& source, const FrameSink& sink,
   stats_.seconds = ms_since(t_start) / 1000.0;
   stats_.fps = stats_.seconds > 0 ? stats_.frames_out / stats_.seconds : 0;
   stats_.latency_ms = percentiles(latency_ms);
+  if (!roughness.empty()) stats_.roughness = percentiles(roughness).p50;
   if (timed_source) stats_.stages.push_back({settings_.source_name, percentiles(stage_ms[0])});
   for (std::size_t i = 0; i < n_stages; ++i)
     stats_.stages.push_back({stages_[i]->name(), percentiles(stage_ms[i + 1])});

@@ -37,6 +37,8 @@ std::string RunStats::to_json() const {
   nlohmann::ordered_json s = nlohmann::ordered_json::object();
   for (const StageStats& st : stages) s[st.name] = {{"p50", st.ms.p50}, {"p99", st.ms.p99}};
   j["stages"] = s;
+  j["geometry"] = {{"roughness", std::isnan(roughness) ? nlohmann::ordered_json()
+                                                       : nlohmann::ordered_json(roughness)}};
   return j.dump(2) + "\n";
 }
 
@@ -50,6 +52,10 @@ std::string RunStats::summary() const {
   std::snprintf(line, sizeof line, "latency ms: p50 %.1f  p95 %.1f  p99 %.1f  max %.1f\n",
                 latency_ms.p50, latency_ms.p95, latency_ms.p99, latency_ms.max);
   out += line;
+  if (!std::isnan(roughness)) {
+    std::snprintf(line, sizeof line, "geometry: roughness %.2f (puppet / driver)\n", roughness);
+    out += line;
+  }
   for (const StageStats& st : stages) {
     std::snprintf(line, sizeof line, "  %-12s p50 %7.2f ms  p99 %7.2f ms\n", st.name.c_str(),
                   st.ms.p50, st.ms.p99);

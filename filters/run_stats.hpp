@@ -3,6 +3,7 @@
 #pragma once
 
 #include <cstdint>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -28,9 +29,12 @@ struct RunStats {
   double fps = 0;                   // frames_out / seconds
   Percentiles latency_ms;           // arrival -> written
   std::vector<StageStats> stages;   // in graph order: source, stages, sink
+  // geometry: the median over the frames with a face of the transfer's roughness (its
+  // displacement's Laplacian energy over the driver's); NaN: no such frame or no transfer
+  double roughness = std::numeric_limits<double>::quiet_NaN();
 
   /// {frames_in, frames_out, frames_dropped, fps, latency_ms{p50,p95,p99,max},
-  ///  stages{NAME:{p50,p99}}}
+  ///  stages{NAME:{p50,p99}}, geometry{roughness}}
   std::string to_json() const;
   /// The end-of-run summary for a terminal, several lines.
   std::string summary() const;

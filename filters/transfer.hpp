@@ -1,6 +1,7 @@
 // transfer: the driver's deformation moved onto the puppet's mean mesh with the paper's
 // magnitude adjustment and ROF denoising (DESIGN §4.5; src/transfer/). Serial: the ROF
-// solve is warm-started from the previous frame.
+// solve is warm-started from the previous frame. Each frame's roughness (the puppet's
+// displacement's over the driver's field) goes with it, for the run's statistics.
 #pragma once
 
 #include "filters/stage.hpp"
@@ -25,6 +26,7 @@ class TransferStage : public Stage {
 
  private:
   DeformationTransfer transfer_;
+  cv::Mat1b driver_mask_, puppet_mask_;
 };
 
 }  // namespace persona

@@ -1,9 +1,12 @@
 #include <catch2/catch.hpp>
 
+#include <cmath>
+
 #include <opencv2/imgproc.hpp>
 
 #include "synthetic_face.hpp"
 #include "transfer/deformation_transfer.hpp"
+#include "transfer/roughness.hpp"
 
 using namespace persona;
 
@@ -217,4 +220,22 @@ TEST_CASE("transfer: the AVX2 loop gives the generic loop's magnitudes", "[trans
     CHECK(largest >= 0.5 * amplitude);
     CHECK(worst < 1e-4);
   }
+}
+
+TEST_CASE("roughness: the Laplacian energy of known fields", "[transfer]") {
+  cv::Mat1b mask(40, 50, uchar(255));
+  mask(cv::Rect(0, 0, 10, 40)) = 0;  // pixels next to it are left out: their stencil leaves it
+  cv::Mat3f linear(40, 50), quadratic(40, 50), ridge(40, 50, cv::Vec3f(0, 0, 0));
+  for (int y = 0; y < 40; ++y)
+    for (int x = 0; x < 50; ++x) {
+      linear(y, x) = {0.3f * x - 0.2f * y, 0.1f * y, 2.f};
+      quadratic(y, x) = {0.05f * x * x, 0, 0.05f * y * y};  // Laplacian (0.1, 0, 0.1)
+    }
+  for (int x = 20; x < 50; x += 6) ridge.col(x).setTo(cv::Vec3f(0, 0, 1));  // folds 1 cm high
+  CHECK(laplacian_energy(linear, mask) == Approx(0).margin(1e-9));
+  CHECK(laplacian_energy(quadratic, mask) == Approx(0.02).epsilon(1e-4));
+  // A fold's Laplacian is -2 on it and 1 on each side: per row, 5 folds (x = 20 ... 44) give
+  // 5 x 4 + 10 x 1 over the 38 columns measured (x = 11 ... 48).
+  CHECK(laplacian_energy(ridge, mask) == Approx(30.0 / 38).epsilon(1e-6));
+  CHECK(std::isnan(laplacian_energy(linear, cv::Mat1b::zeros(40, 50))));
 }

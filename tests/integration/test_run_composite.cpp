@@ -68,6 +68,10 @@ TEST_CASE("run --mode side-by-side: the README demo, every frame and the audio k
   CHECK(stats["frames_out"] == 200);
   for (const char* stage : {"track", "pose", "driver_flow", "transfer", "texture", "render"})
     CHECK(stats["stages"].contains(stage));
+  // The transfer's roughness, puppet over driver: measured, and of the order of the driver's.
+  REQUIRE(stats["geometry"]["roughness"].is_number());
+  CHECK(stats["geometry"]["roughness"] > 0.01);
+  CHECK(stats["geometry"]["roughness"] < 10);
   const std::string probe =
       output_of("ffprobe -v error -show_entries stream=codec_type,width,height -of csv=p=0 " +
                 dir / "demo.mp4");
