@@ -6,13 +6,6 @@
 
 namespace persona {
 
-NoFacePolicy no_face_policy(const Config& cfg) {
-  const std::string p = cfg.choice("run.no_face", {"hold", "driver", "blank"});
-  return p == "hold"     ? NoFacePolicy::hold
-         : p == "driver" ? NoFacePolicy::driver
-                         : NoFacePolicy::blank;
-}
-
 cv::Mat3f grid_point_normals(const cv::Mat3f& points) {
   cv::Mat3f n(points.size());
   const int W = points.cols, H = points.rows;
@@ -29,8 +22,8 @@ cv::Mat3f grid_point_normals(const cv::Mat3f& points) {
 }
 
 MeshRenderStage::MeshRenderStage(const PersonaModel& puppet, const PersonaModel& driver,
-                                 NoFacePolicy policy)
-    : puppet_(puppet), policy_(policy) {
+                                 const NoFaceParams& no_face)
+    : puppet_(puppet), held_(no_face) {
   to_driver_ = puppet_to_driver(puppet, driver);
 }
 
@@ -47,16 +40,15 @@ FrameFormat MeshRenderStage::configure(const FrameFormat& input) {
   base_ = grid_surface(puppet_.mean_depth, puppet_.mask, puppet_.grid).points;
   vertices_.resize(mesh_.vertices.size());
   normals_.resize(mesh_.vertices.size());
-  last_.release();
+  held_.configure(input.fps);
   return input;
 }
 
 void MeshRenderStage::process(FrameRecord& frame) {
   if (!frame.pose || frame.puppet_displacement.empty()) {
-    if (policy_ == NoFacePolicy::hold && !last_.empty() && last_.size() == frame.image.size())
-      frame.image = last_.clone();
-    else if (policy_ == NoFacePolicy::blank)
-      frame.image = cv::Mat::zeros(frame.image.size(), frame.image.type());
+    cv::Mat3b panel = cv::Mat3b(frame.image).clone();
+    held_.show(panel);
+    frame.image = panel;
     return;
   }
   const cv::Mat3f deformed = base_ + frame.puppet_displacement;
@@ -84,7 +76,11 @@ void MeshRenderStage::process(FrameRecord& frame) {
       for (int k = 0; k < 3; ++k) o[k] = cv::saturate_cast<uchar>(a * c[k] + (1 - a) * o[k]);
     }
   frame.image = out;
-  if (policy_ == NoFacePolicy::hold) last_ = out;
+  if (held_.keeps() && !r.empty()) {
+    cv::Mat3f c;
+    colour(r).convertTo(c, CV_32F);
+    held_.keep(r, c, cov(r));
+  }
 }
 
 }  // namespace persona

@@ -29,6 +29,7 @@ FrameFormat PoseStage::configure(const FrameFormat& input) {
 
 void PoseStage::process(FrameRecord& frame) {
   frame.camera = camera_;
+  if (frame.new_track) previous_.reset();  // another face, or the same in another shot
   std::vector<cv::Point2f> image;
   if (frame.landmarks.size() == 68)
     for (int i : kFiducialIndices) image.push_back(frame.landmarks[i]);

@@ -22,7 +22,7 @@ RenderParams RenderParams::from_config(const Config& cfg, const std::string& mod
     p.mode = OutputMode::side_by_side;
   else
     throw std::invalid_argument("render: not an output mode: " + mode);
-  p.no_face = no_face_policy(cfg);
+  p.no_face = NoFaceParams::from_config(cfg);
   p.mesh_step = static_cast<int>(cfg.integer("render.mesh_step", 1, 8));
   p.mouth_stretch = cfg.real("render.mouth_stretch", 1.0, 100.0);
   const auto colour = [&](const char* key) {
@@ -39,7 +39,10 @@ RenderParams RenderParams::from_config(const Config& cfg, const std::string& mod
 
 RenderStage::RenderStage(const PersonaModel& puppet, const PersonaModel& driver,
                          const RenderParams& params)
-    : puppet_(puppet), params_(params), to_driver_(puppet_to_driver(puppet, driver)) {}
+    : puppet_(puppet),
+      params_(params),
+      to_driver_(puppet_to_driver(puppet, driver)),
+      held_(params.no_face) {}
 
 namespace {
 
@@ -103,7 +106,7 @@ FrameFormat RenderStage::configure(const FrameFormat& input) {
   const cv::Vec3f& m = params_.mouth_colour;
   texture_.rowRange(base_.rows, base_.rows + 2).setTo(cv::Vec4f(m[0], m[1], m[2], 0));
   gain_ = {0, 0, 0};
-  last_.release();
+  held_.configure(input.fps);
   FrameFormat out = input;
   if (params_.mode == OutputMode::side_by_side) out.width *= 2;
   return out;
@@ -187,6 +190,7 @@ void RenderStage::draw(const FrameRecord& frame, cv::Mat3b& out) {
         for (int k = 0; k < 3; ++k)
           o[k] = cv::saturate_cast<uchar>(a * colour(y, x)[k] + (1 - a) * o[k]);
       }
+    held_.keep(r, colour, cov);
     return;
   }
   // Colour match: per-channel gain taking the puppet's mean colour over the fully covered
@@ -220,36 +224,43 @@ void RenderStage::draw(const FrameRecord& frame, cv::Mat3b& out) {
     coverage16_.convertTo(soft_, CV_32F, 1 / 16.0);
     cv::GaussianBlur(soft_, soft_, {2 * f + 1, 2 * f + 1}, f / 2.0);
   }
+  // "hold" keeps the face as blended: its colour-matched colour and its feathered alpha.
+  const bool keep = held_.keeps();
+  if (keep) held_colour_.create(r.size()), held_alpha_.create(r.size());
   for (int y = 0; y < r.height; ++y) {
     const float* a_cov = cov[y];
     const float* a_soft = f > 0 ? soft_[y] : a_cov;
     const cv::Vec3f* c = colour[y];
     cv::Vec3b* o = dst[y];
     for (int x = 0; x < r.width; ++x) {
-      const float a = std::min(a_soft[x], a_cov[x]);
+      const float a = std::max(0.f, std::min(a_soft[x], a_cov[x]));
+      if (keep) {
+        held_alpha_(y, x) = a;
+        held_colour_(y, x) = cv::Vec3f(gain_[0] * c[x][0], gain_[1] * c[x][1], gain_[2] * c[x][2]);
+      }
       if (a <= 0) continue;
       for (int k = 0; k < 3; ++k)
         o[x][k] = cv::saturate_cast<uchar>(a * gain_[k] * c[x][k] + (1 - a) * o[x][k]);
     }
   }
+  if (keep) held_.keep(r, held_colour_, held_alpha_);
 }
 
 void RenderStage::process(FrameRecord& frame) {
   const cv::Mat3b driver = frame.image;
   const bool face = frame.pose && !frame.texture.empty();
   cv::Mat3b panel;
+  if (frame.new_track) gain_ = {0, 0, 0};  // another shot's light: the colour match anew
   if (face) {
     panel = params_.mode == OutputMode::face ? cv::Mat3b(driver.size(), params_.background)
                                              : driver.clone();
     draw(frame, panel);
-    last_ = panel;
-  } else if (params_.no_face == NoFacePolicy::hold && !last_.empty() &&
-             last_.size() == driver.size()) {
-    panel = last_.clone();
-  } else if (params_.no_face == NoFacePolicy::blank) {
-    panel = cv::Mat3b::zeros(driver.size());
   } else {
-    panel = driver.clone();
+    // A held face in `face` mode is shown on the mode's background.
+    panel = params_.mode == OutputMode::face && held_.keeps()
+                ? cv::Mat3b(driver.size(), params_.background)
+                : driver.clone();
+    held_.show(panel);
   }
   if (params_.mode != OutputMode::side_by_side) {
     frame.image = panel;

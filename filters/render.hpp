@@ -7,11 +7,12 @@
 // the photos with that expression.
 // Output modes: `face` — the puppet on a plain background; `composite` — the puppet's face
 // colour-matched to the driver's and blended in with feathered edges; `side-by-side` —
-// driver | composite. Frames without a face follow the no-face policy.
+// driver | composite. Frames without a face follow the no-face policy (filters/no_face.hpp).
 #pragma once
 
 #include "face/grid_mesh.hpp"
 #include "filters/mesh_render.hpp"
+#include "filters/no_face.hpp"
 #include "filters/stage.hpp"
 #include "model/persona_model.hpp"
 #include "render/rasterizer.hpp"
@@ -23,7 +24,7 @@ enum class OutputMode { face, composite, side_by_side };
 
 struct RenderParams {
   OutputMode mode = OutputMode::composite;
-  NoFacePolicy no_face = NoFacePolicy::hold;
+  NoFaceParams no_face;
   int mesh_step = 3;                    ///< grid pixels between mesh vertices
   double mouth_stretch = 2.5;           ///< area ratio above which a mouth triangle is interior
   cv::Vec3f mouth_colour{35, 30, 55};   ///< BGR of the mouth interior
@@ -31,7 +32,7 @@ struct RenderParams {
   double feather_px = 6;                ///< width of the composite's soft edge, output pixels
   double colour_smoothing = 0.8;        ///< share of the previous frame's colour gains kept
 
-  /// [render] and [run] no_face; `mode` is "face", "composite" or "side-by-side".
+  /// [render] and [run] no_face, hold_max_s; `mode` is "face", "composite" or "side-by-side".
   static RenderParams from_config(const Config& cfg, const std::string& mode);
 };
 
@@ -68,7 +69,9 @@ class RenderStage : public Stage {
   cv::Mat1b coverage16_;     // the feather's scratch: coverage in 16ths, eroded
   cv::Mat1f soft_;           // the feathered alpha before its clamp to the coverage
   Rasterizer raster_;
-  cv::Mat3b last_;  // the last output, for "hold"
+  HeldFace held_;
+  cv::Mat3f held_colour_;  // "hold": the composite's face layer, as blended
+  cv::Mat1f held_alpha_;
 };
 
 }  // namespace persona

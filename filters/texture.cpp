@@ -22,6 +22,7 @@ void TextureStage::process(FrameRecord& frame) {
     texture_.reset();
     return;
   }
+  if (frame.new_track) texture_.reset();
   const auto target = target_fiducials(puppet_mean_, frame.driver_fiducials, driver_mean_);
   frame.texture = texture_.synthesize(target);  // kept while the frame holds them
   frame.texture_uv = texture_.texture_coordinates();

@@ -37,6 +37,9 @@ TrackParams TrackParams::from_config(const Config& cfg) {
   p.redetect_steps = static_cast<int>(cfg.integer("track.redetect_steps", 1, 16));
   p.min_overlap = cfg.real("track.min_overlap", 0.0, 1.0);
   p.box_hold_iou = cfg.real("track.box_hold_iou", 0.0, 1.0);
+  p.cut = ShotCutParams::from_config(cfg);
+  p.min_visible = cfg.real("track.min_visible", 0.0, 1.0);
+  p.min_contrast = cfg.real("track.min_contrast", 0.0, 255.0);
   p.smooth = cfg.choice("track.smoothing", {"one_euro", "none"}) == "one_euro";
   p.euro.min_cutoff = cfg.real("track.min_cutoff_hz", 1e-3, 1e3);
   p.euro.beta = cfg.real("track.beta", 0.0, 1e3);
@@ -47,11 +50,13 @@ TrackParams TrackParams::from_config(const Config& cfg) {
   return p;
 }
 
-TrackStage::TrackStage(const TrackParams& params) : params_(params), detector_(params.detect) {}
+TrackStage::TrackStage(const TrackParams& params)
+    : params_(params), detector_(params.detect), cuts_(params.cut) {}
 
 FrameFormat TrackStage::configure(const FrameFormat& input) {
   frame_dt_ = input.fps > 0 ? 1.0 / input.fps : 1.0 / 30;
   detector_.cancel_spread_search();
+  cuts_.reset();
   last_.clear();
   box_ = {};
   box_from_landmarks_ = {};
@@ -96,40 +101,90 @@ cv::Rect TrackStage::predicted_box() const {
   return cv::Rect(detector_box(box_from_landmarks_, cv::boundingRect(last_)));
 }
 
+void TrackStage::lose() {
+  last_.clear();
+  box_ = cv::Rect();
+  for (auto& f : filters_) f.reset();
+  detector_.cancel_spread_search();
+}
+
+bool TrackStage::shows_face(const cv::Mat& image, const std::vector<cv::Point2f>& lm) const {
+  // A face coming into the frame: its box as the detector draws it around these landmarks
+  // must be inside as the tracking box must.
+  const cv::Rect2f whole(0, 0, static_cast<float>(image.cols), static_cast<float>(image.rows));
+  const cv::Rect2f face = detector_box(box_from_landmarks_, cv::boundingRect(lm));
+  if ((face & whole).area() < params_.min_visible * face.area()) return false;
+  // The face's area as seen: a black or flat frame gives a fit (the predictor always ends
+  // somewhere) but nothing of a face.
+  std::vector<cv::Point> hull;
+  cv::convexHull(std::vector<cv::Point>(lm.begin(), lm.end()), hull);
+  const cv::Rect box = cv::boundingRect(hull) & cv::Rect(0, 0, image.cols, image.rows);
+  if (box.area() < 4) return false;
+  cv::Mat1b mask(box.size(), uchar(0));
+  for (auto& p : hull) p -= box.tl();
+  cv::fillConvexPoly(mask, hull, 255);
+  cv::Scalar mean, sd;
+  cv::meanStdDev(image(box), mean, sd, mask);
+  return (sd[0] + sd[1] + sd[2]) / 3 >= params_.min_contrast;
+}
+
 void TrackStage::process(FrameRecord& frame) {
   frame_index_ = frame.index;
   const cv::Mat& image = frame.image;  // BGR: a frame is converted to gray only to detect
   const cv::Rect whole(0, 0, image.cols, image.rows);
   std::optional<std::vector<cv::Point2f>> lm;
 
+  // A new shot: whatever was followed is not in it; it is searched whole.
+  if (cuts_.next(image) && !last_.empty()) lose();
+  frame.new_track = last_.empty();
   if (last_.empty()) {
     // At the start and after a loss: the whole frame at full detection size, at once.
     ++full_detections_;
     last_full_ = frame.index;
     lm = detect_and_fit(image, whole, 0);
   } else {
-    const cv::Rect box = box_ & whole;
-    lm = detector_.fit(image, box);
+    // A face leaving the frame is let go once its box is partly outside: the predictor (and
+    // the detector) would squeeze it into what is left inside.
+    if ((box_ & whole).area() < params_.min_visible * box_.area()) {
+      lose();
+      frame.landmarks.clear();
+      frame.new_track = false;
+      return;
+    }
+    lm = detector_.fit(image, box_);
     if (iou(cv::boundingRect(*lm), cv::boundingRect(last_)) < params_.min_overlap) {
       // The fit has drifted off the face: search a crop twice the box around it.
       ++crop_detections_;
       const cv::Rect crop =
-          (box + cv::Size(box.width, box.height) - cv::Point(box.width / 2, box.height / 2)) &
+          (box_ + cv::Size(box_.width, box_.height) - cv::Point(box_.width / 2, box_.height / 2)) &
           whole;
       lm = crop.area() > 0 ? detect_and_fit(image, crop, 0) : std::nullopt;
     }
   }
-
-  if (!lm) {
-    last_.clear();
-    box_ = cv::Rect();
+  if (lm && !last_.empty()) {
+    last_ = *lm;
+    switch (periodic_search(image)) {
+      case Search::nothing_new:
+        break;
+      case Search::new_box:
+        box_ = cv::Rect();  // a detection set it anew
+        lm = last_;
+        break;
+      case Search::no_face:
+        // Not even at reduced size: the whole frame at full size decides.
+        ++full_detections_;
+        lm = detect_and_fit(image, whole, 0);
+        box_ = cv::Rect();
+        break;
+    }
+  }
+  if (!lm || !shows_face(image, *lm)) {
+    lose();
     frame.landmarks.clear();
-    for (auto& f : filters_) f.reset();
-    detector_.cancel_spread_search();
+    frame.new_track = false;
     return;
   }
   last_ = *lm;
-  if (periodic_search(image)) box_ = cv::Rect();  // a detection sets the box anew
   // The fitting box follows the face only when it has moved: a box that changes with every
   // frame's landmark noise feeds that noise back into the next fit.
   const cv::Rect next = predicted_box();
@@ -148,12 +203,12 @@ void TrackStage::process(FrameRecord& frame) {
   }
 }
 
-bool TrackStage::periodic_search(const cv::Mat& image) {
+TrackStage::Search TrackStage::periodic_search(const cv::Mat& image) {
   const cv::Rect whole(0, 0, image.cols, image.rows);
   if (!detector_.spread_search_running()) {
     // Begun so that its last step runs on the frame it is due.
     if (frame_index_ - last_full_ + params_.redetect_steps - 1 < params_.redetect_every)
-      return false;
+      return Search::nothing_new;
     ++full_detections_;
     last_full_ = frame_index_ + params_.redetect_steps - 1;
     cv::Mat1b gray;
@@ -163,7 +218,8 @@ bool TrackStage::periodic_search(const cv::Mat& image) {
     search_landmarks_ = cv::boundingRect(last_);
   }
   const auto found = detector_.spread_search_step();
-  if (!found || found->empty()) return false;
+  if (!found) return Search::nothing_new;
+  if (found->empty()) return Search::no_face;
   say_faces(found->size());
   const cv::Rect largest =
       *std::max_element(found->begin(), found->end(),
@@ -185,10 +241,10 @@ bool TrackStage::periodic_search(const cv::Mat& image) {
     box = largest & whole;
     for (auto& f : filters_) f.reset();
   }
-  if (box.area() == 0) return false;
+  if (box.area() == 0) return Search::nothing_new;
   last_ = detector_.fit(image, box);
   box_from_landmarks_ = relative_box(box, cv::boundingRect(last_));
-  return true;
+  return Search::new_box;
 }
 
 }  // namespace persona

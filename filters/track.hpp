@@ -5,6 +5,11 @@
 // previous frame's, with a re-detection in a crop around it when the fit degrades. The
 // landmarks are smoothed over time with One Euro filters. With several faces in view the
 // largest is followed (as persona build keeps the largest), said once on stderr.
+// The tracker lets go: the face is lost on a shot cut (src/video/shot_cut.hpp: the frame is
+// searched afresh, and the track after it starts anew), when its area is flat (a cut or fade
+// to black), when the periodic search and a full-size search of the frame both find no face,
+// and once its box reaches outside the frame (the landmark fit would squeeze it into the part
+// still inside: the puppet is let go rather than stretched).
 #pragma once
 
 #include <array>
@@ -14,6 +19,7 @@
 #include "face/face_detector.hpp"
 #include "filters/stage.hpp"
 #include "math/one_euro.hpp"
+#include "video/shot_cut.hpp"
 
 namespace persona {
 
@@ -25,6 +31,10 @@ struct TrackParams {
   double min_overlap = 0.5;     ///< IoU of the landmarks' box with the previous frame's below
                                 ///< which the fit has degraded
   double box_hold_iou = 0.9;    ///< the fitting box moves when the face's box overlaps it less
+  ShotCutParams cut;            ///< a new shot: the track starts anew
+  double min_visible = 0.99;    ///< share of the face's box inside the frame, at least
+  double min_contrast = 2.0;    ///< standard deviation of the colour channels inside the
+                                ///< landmarks' hull (0-255), at least
   bool smooth = true;
   OneEuroParams euro;        ///< for every landmark but the lips
   OneEuroParams mouth_euro;  ///< for the lips (iBUG 48-67)
@@ -48,13 +58,20 @@ class TrackStage : public Stage {
   std::optional<std::vector<cv::Point2f>> detect_and_fit(const cv::Mat& image, const cv::Rect& area,
                                                          int max_side);
   cv::Rect predicted_box() const;
-  /// Runs this frame's share of the periodic search, begun when it is due. True when its
-  /// result set the fitting box anew, and last_ is fitted in it.
-  bool periodic_search(const cv::Mat& image);
+  enum class Search { nothing_new, new_box, no_face };
+  /// Runs this frame's share of the periodic search, begun when it is due: not due, running
+  /// or nothing found to change; done and the fitting box set anew (last_ fitted in it); or
+  /// done without any face in the frame.
+  Search periodic_search(const cv::Mat& image);
+  /// Whether fitted landmarks show a face: on a textured area, not a flat one.
+  bool shows_face(const cv::Mat& image, const std::vector<cv::Point2f>& lm) const;
+  /// Forgets the face followed: the next frame is searched whole.
+  void lose();
   void say_faces(std::size_t faces);
 
   TrackParams params_;
   FaceDetector detector_;
+  ShotCutDetector cuts_;
   double frame_dt_ = 1.0 / 30;
   std::vector<cv::Point2f> last_;  // the last unsmoothed landmarks; empty when lost
   cv::Rect box_;                   // where landmarks are fitted while tracking

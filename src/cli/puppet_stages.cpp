@@ -158,7 +158,8 @@ std::vector<std::unique_ptr<Stage>> puppet_stages(const std::string& mode, const
   });
   if (mesh) {
     made.run([&] {
-      stages[4] = std::make_unique<MeshRenderStage>(m.puppet, m.driver, no_face_policy(cfg));
+      stages[4] =
+          std::make_unique<MeshRenderStage>(m.puppet, m.driver, NoFaceParams::from_config(cfg));
     });
   } else {
     made.run([&] {

@@ -75,7 +75,7 @@ TEST_CASE("bad faces: no face at all: the driver's frames as the no_face policy 
       in + "'");
   puppet(in, out, kAsDriver + " --set encode.crf=10");
   REQUIRE(psnr(out, in) > 40.0);
-  puppet(in, dir / "held.mkv");  // run.no_face=hold with nothing yet to hold
+  puppet(in, dir / "held.mkv", " --set run.no_face=hold");  // nothing yet to hold
 }
 
 TEST_CASE("bad faces: two faces: the largest gets the puppet, said once",
@@ -154,4 +154,58 @@ TEST_CASE("bad faces: a 1x1 picture", "[integration][bad_faces]") {
   const std::string in = dir / "tiny.mkv";
   make("-f lavfi -i testsrc2=size=64x64:rate=25 -frames:v 25 -vf scale=1:1 -c:v ffv1 '" + in + "'");
   puppet(in, dir / "out.mkv");
+}
+
+namespace {
+
+// Per frame, the mean absolute difference of `a` and `b` inside `box`.
+std::vector<double> differences(const std::string& a, const std::string& b, const cv::Rect& box) {
+  io::VideoReader ra(a), rb(b);
+  cv::Mat fa, fb, d;
+  std::vector<double> out;
+  while (ra.read(fa) && rb.read(fb)) {
+    cv::absdiff(fa(box), fb(box), d);
+    out.push_back(cv::mean(d)[0]);
+  }
+  return out;
+}
+
+}  // namespace
+
+TEST_CASE("bad faces: a cut to black and back: the puppet only while the face is there",
+          "[integration][bad_faces]") {
+  TempDir dir;
+  // 75 frames of the clip, frames 25-44 black: no face there, none carried over.
+  const std::string in = dir / "black.mkv";
+  make("-i '" + kAoc +
+       "' -frames:v 75 -an -vf \"drawbox=enable='between(n,25,44)':c=black:t=fill\" "
+       "-c:v libx264 -preset ultrafast -crf 12 '" +
+       in + "'");
+  const cv::Rect face(156, 156, 200, 200);
+  SECTION("run.no_face = driver (the default): the driver's black frames") {
+    const std::string out = dir / "out.mkv";
+    puppet(in, out, " --set run.visible_mark=false --set encode.crf=10");
+    const auto d = differences(in, out, face);
+    REQUIRE(d.size() == 75);
+    for (int i = 0; i < 75; ++i) {
+      INFO("frame " << i << ": mean difference in the face " << d[i]);
+      const bool black = i >= 25 && i < 45;
+      if (black) CHECK(d[i] < 1);                          // the driver's frame: black
+      if (!black && (i < 25 || i >= 50)) CHECK(d[i] > 8);  // the puppet, found again within 5
+    }
+  }
+  SECTION("run.no_face = hold: the last puppet face for hold_max_s, then the driver's") {
+    const std::string out = dir / "held.mkv";
+    // 0.2 s at 25 fps: 5 frames.
+    puppet(in, out,
+           " --set run.visible_mark=false --set encode.crf=10 --set run.no_face=hold "
+           "--set run.hold_max_s=0.2");
+    const auto d = differences(in, out, face);
+    REQUIRE(d.size() == 75);
+    for (int i = 25; i < 45; ++i) {
+      INFO("frame " << i << ": mean difference in the face " << d[i]);
+      if (i < 30) CHECK(d[i] > 8);  // the face held over the black frame
+      if (i >= 30) CHECK(d[i] < 1);
+    }
+  }
 }

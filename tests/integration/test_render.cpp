@@ -215,25 +215,41 @@ TEST_CASE("render: a frame without a face follows the no-face policy", "[integra
   for (const NoFacePolicy policy : {NoFacePolicy::hold, NoFacePolicy::driver, NoFacePolicy::blank})
     for (const OutputMode mode : {OutputMode::composite, OutputMode::side_by_side}) {
       RenderParams rp = params(mode);
-      rp.no_face = policy;
+      rp.no_face.policy = policy;
+      rp.no_face.hold_max_s = 2 / 30.0;  // two frames at 30 fps
       RenderStage stage(p, models().driver, rp);
       stage.configure({640, 480, 30});
       FrameRecord with = frame_record(driver);
       stage.process(with);
-      FrameRecord without = frame_record(later);
-      without.pose.reset();
-      stage.process(without);
-      const cv::Mat3b out = without.image;
-      const cv::Mat3b panel =
-          mode == OutputMode::side_by_side ? cv::Mat3b(out.colRange(640, 1280)) : out;
-      const cv::Mat3b previous = mode == OutputMode::side_by_side
-                                     ? cv::Mat3b(with.image.colRange(640, 1280))
-                                     : cv::Mat3b(with.image);
-      INFO("policy " << int(policy) << ", mode " << int(mode));
-      if (mode == OutputMode::side_by_side)
-        CHECK(cv::norm(out.colRange(0, 640), later, cv::NORM_INF) == 0);
-      if (policy == NoFacePolicy::hold) CHECK(cv::norm(panel, previous, cv::NORM_INF) == 0);
-      if (policy == NoFacePolicy::driver) CHECK(cv::norm(panel, later, cv::NORM_INF) == 0);
-      if (policy == NoFacePolicy::blank) CHECK(cv::countNonZero(panel.reshape(1)) == 0);
+      const auto panel_of = [&](const cv::Mat3b& out) {
+        return mode == OutputMode::side_by_side ? cv::Mat3b(out.colRange(640, 1280)) : out;
+      };
+      const cv::Mat3b face = panel_of(with.image);
+      // Where the face was drawn (anything but the driver), and its inside (drawn opaque).
+      cv::Mat1b drawn(face.size(), 0), inside, near;
+      for (int y = 0; y < face.rows; ++y)
+        for (int x = 0; x < face.cols; ++x) drawn(y, x) = face(y, x) != driver(y, x) ? 255 : 0;
+      const cv::Mat disc = cv::getStructuringElement(cv::MORPH_ELLIPSE, {31, 31});
+      cv::erode(drawn, inside, disc);
+      cv::dilate(drawn, near, disc);
+      REQUIRE(cv::countNonZero(inside) > 2000);
+      for (int k = 1; k <= 3; ++k) {
+        FrameRecord without = frame_record(later);
+        without.pose.reset();
+        stage.process(without);
+        const cv::Mat3b panel = panel_of(without.image);
+        INFO("policy " << int(policy) << ", mode " << int(mode) << ", frame " << k
+                       << " without a face");
+        if (mode == OutputMode::side_by_side)
+          CHECK(cv::norm(without.image.colRange(0, 640), later, cv::NORM_INF) == 0);
+        if (policy == NoFacePolicy::hold && k <= 2) {
+          // The face as it was, over the live frame; the live frame everywhere else.
+          CHECK(cv::norm(panel, face, cv::NORM_INF, inside) == 0);
+          CHECK(cv::norm(panel, later, cv::NORM_INF, ~near) == 0);
+        }
+        if ((policy == NoFacePolicy::hold && k > 2) || policy == NoFacePolicy::driver)
+          CHECK(cv::norm(panel, later, cv::NORM_INF) == 0);
+        if (policy == NoFacePolicy::blank) CHECK(cv::countNonZero(panel.reshape(1)) == 0);
+      }
     }
 }

@@ -78,9 +78,10 @@ TEST_CASE("track: aoc.mp4 has a face on every frame, calm when still, mouth foll
   CHECK(r > 0.95);
 }
 
-TEST_CASE("track: a larger face coming into view is followed after the periodic search, "
-          "without gliding there",
-          "[integration][track]") {
+TEST_CASE(
+    "track: a larger face coming into view is followed after the periodic search, "
+    "without gliding there",
+    "[integration][track]") {
   // 1024x512: the driver at 3/4 size on the left from the start, at full size on the right
   // from frame 45 on. Searched at 640 px, both faces are above the detector's 80 px. The
   // same frames go through a tracker without smoothing, which makes the same decisions.
@@ -123,4 +124,132 @@ TEST_CASE("track: a larger face coming into view is followed after the periodic 
   REQUIRE(switched >= appears);
   // The search due next after it appeared, spread over its steps.
   CHECK(switched <= appears + params.redetect_every + params.redetect_steps);
+}
+
+namespace {
+
+std::vector<cv::Mat> aoc_frames(int n) {
+  io::VideoReader reader(std::string(PERSONA_SAMPLES_DIR) + "/aoc/aoc.mp4");
+  std::vector<cv::Mat> frames;
+  for (cv::Mat img; static_cast<int>(frames.size()) < n && reader.read(img);)
+    frames.push_back(img.clone());
+  REQUIRE(static_cast<int>(frames.size()) == n);
+  return frames;
+}
+
+struct Tracked {
+  std::vector<std::vector<cv::Point2f>> landmarks;
+  std::vector<bool> new_track;
+};
+
+Tracked track_frames(const std::vector<cv::Mat>& frames, const Config& cfg) {
+  TrackStage stage(TrackParams::from_config(cfg));
+  stage.configure({frames[0].cols, frames[0].rows, 25});
+  Tracked t;
+  FrameRecord rec;
+  for (const cv::Mat& f : frames) {
+    rec.image = f;
+    stage.process(rec);
+    t.landmarks.push_back(rec.landmarks);
+    t.new_track.push_back(rec.new_track);
+    ++rec.index;
+  }
+  return t;
+}
+
+}  // namespace
+
+TEST_CASE("track: a cut to black and back: no face on the black frames, found again at once",
+          "[integration][track]") {
+  // AOC frames 0-49, 30 black frames, AOC frames 80-129: cuts on frames 50 and 80.
+  auto frames = aoc_frames(130);
+  for (int i = 50; i < 80; ++i) frames[i] = cv::Mat::zeros(frames[i].size(), frames[i].type());
+  const Tracked t = track_frames(frames, Config::load_default());
+  for (int i = 0; i < 130; ++i) {
+    INFO("frame " << i);
+    const bool black = i >= 50 && i < 80;
+    // Loss within 2 frames of the cut, the face again within 5 of its return.
+    if (black && i >= 52) CHECK(t.landmarks[i].empty());
+    if (!black && !(i >= 80 && i < 85)) CHECK(t.landmarks[i].size() == 68);
+    CHECK(t.new_track[i] == (i == 0 || i == 80));
+  }
+}
+
+TEST_CASE("track: two shots joined: the second shot's face from its first frame, tracked anew",
+          "[integration][track]") {
+  // 60 AOC frames, then 60 of an Obama cut (its 512x512 middle, scaled from 1280x720).
+  auto frames = aoc_frames(60);
+  io::VideoReader obama(std::string(PERSONA_SAMPLES_DIR) + "/obama/clip01.mp4");
+  for (cv::Mat img; frames.size() < 120 && obama.read(img);) {
+    cv::Mat scaled;
+    cv::resize(img, scaled, {910, 512}, 0, 0, cv::INTER_AREA);
+    frames.push_back(scaled(cv::Rect(199, 0, 512, 512)).clone());
+  }
+  REQUIRE(frames.size() == 120);
+  Config cfg = Config::load_default();
+  cfg.set("track.smoothing=none");  // the fit's own landmarks, to compare with a fresh fit
+  const Tracked t = track_frames(frames, cfg);
+  for (int i = 0; i < 120; ++i) {
+    INFO("frame " << i);
+    REQUIRE(t.landmarks[i].size() == 68);
+    CHECK(t.new_track[i] == (i == 0 || i == 60));
+  }
+  // On the first frame of the new shot the landmarks are those a fresh detection finds, not
+  // the last shot's face carried over.
+  const Tracked fresh = track_frames({frames[60]}, cfg);
+  REQUIRE(fresh.landmarks[0].size() == 68);
+  double worst = 0;
+  for (int k = 0; k < 68; ++k)
+    worst = std::max(worst, cv::norm(t.landmarks[60][k] - fresh.landmarks[0][k]));
+  CHECK(worst < 1.0);
+}
+
+TEST_CASE("track: a face panned out of the frame and back: let go as it leaves, never squeezed",
+          "[integration][track]") {
+  // The AOC frame slides right by 16 px a frame until it has left the 512x512 frame (frame
+  // 35), stays out 10 frames, and slides back (in whole again from frame 80). Wherever the
+  // face is followed, the landmarks are the unmoved frame's moved by the slide: a face is never
+  // squeezed into the part of it still inside.
+  const auto frames = aoc_frames(90);
+  std::vector<int> shift;
+  for (int i = 0; i < 90; ++i)
+    shift.push_back(std::max(0, std::min({16 * i, 560, 560 - 16 * (i - 45)})));
+  Config cfg = Config::load_default();
+  cfg.set("track.smoothing=none");
+  const Tracked still = track_frames(frames, cfg);
+  std::vector<cv::Mat> moved;
+  std::vector<double> visible;  // the share of the true landmarks inside the frame
+  for (int i = 0; i < 90; ++i) {
+    REQUIRE(still.landmarks[i].size() == 68);
+    cv::Mat m = cv::Mat::zeros(frames[i].size(), frames[i].type());
+    if (shift[i] < m.cols)
+      frames[i].colRange(0, m.cols - shift[i]).copyTo(m.colRange(shift[i], m.cols));
+    moved.push_back(m);
+    int inside = 0;
+    for (const auto& p : still.landmarks[i]) inside += p.x + shift[i] < m.cols;
+    visible.push_back(inside / 68.0);
+  }
+  const Tracked t = track_frames(moved, cfg);
+  const auto all = [&](int from, int to, auto pred) {
+    for (int j = std::max(0, from); j <= to; ++j)
+      if (!pred(visible[j])) return false;
+    return true;
+  };
+  for (int i = 0; i < 90; ++i) {
+    INFO("frame " << i << ": shifted " << shift[i] << " px, " << visible[i] * 100
+                  << " % of the face inside");
+    // Lost within 2 frames of the face going below half inside; found within 5 of its being
+    // whole again.
+    if (i >= 2 && all(i - 2, i, [](double v) { return v < 0.5; })) CHECK(t.landmarks[i].empty());
+    if (all(i - 5, i, [](double v) { return v == 1; })) CHECK(t.landmarks[i].size() == 68);
+    if (t.landmarks[i].size() == 68) {
+      const double iod = cv::norm(still.landmarks[i][36] - still.landmarks[i][45]);
+      double err = 0;
+      for (int k = 0; k < 68; ++k)
+        err += cv::norm(t.landmarks[i][k] - still.landmarks[i][k] -
+                        cv::Point2f(static_cast<float>(shift[i]), 0)) /
+               68;
+      CHECK(err < 0.05 * iod);
+    }
+  }
 }
