@@ -107,6 +107,8 @@ nlohmann::json make_report(const std::vector<FrameRecord>& frames, const RunCoun
   flag_still(eyes, "expression.eye_corr", "eye opening");
   r["expression"] = {{"mouth_corr", figure(measured ? mouth.r : kNotMeasured)},
                      {"eye_corr", figure(measured ? eyes.r : kNotMeasured)},
+                     {"mouth_gain", figure(measured ? mouth.gain : kNotMeasured)},
+                     {"eye_gain", figure(measured ? eyes.gain : kNotMeasured)},
                      {"residual", figure(mean(residuals))},
                      {"mouth_frozen", measured && mouth.output_still},
                      {"eye_frozen", measured && eyes.output_still},
@@ -171,9 +173,13 @@ nlohmann::json make_report(const std::vector<FrameRecord>& frames, const RunCoun
   long fallback = 0;
   for (const auto& f : frames) fallback += f.driver.found && !f.output.found;
   const long dropped = std::max(0L, counts.driver_frames - counts.output_frames);
-  long driver_faces = 0, output_faces = 0;
-  for (const auto& f : frames) driver_faces += f.driver.found, output_faces += f.output.found;
+  long driver_faces = 0, output_faces = 0, ghosts = 0;
+  for (const auto& f : frames) {
+    driver_faces += f.driver.found, output_faces += f.output.found;
+    ghosts += f.output.found && !f.driver.found;  // a puppet where the driver shows no face
+  }
   r["coverage"] = {{"tracked", both.size()},
+                   {"ghost", ghosts},
                    {"fallback", counts.stats_fallback.value_or(fallback)},
                    {"dropped", counts.stats_dropped.value_or(dropped)},
                    {"driver_faces", driver_faces},
@@ -220,6 +226,8 @@ std::string report_table(const nlohmann::json& r) {
   out += "expression\n";
   row("mouth opening correlation", "expression.mouth_corr", "");
   row("eye opening correlation", "expression.eye_corr", "");
+  row("mouth opening gain (output/driver)", "expression.mouth_gain", "");
+  row("eye opening gain (output/driver)", "expression.eye_gain", "");
   row("residual (inter-ocular)", "expression.residual", "");
   out += "pose\n";
   row("error median", "pose.median_deg", "deg");
@@ -240,6 +248,7 @@ std::string report_table(const nlohmann::json& r) {
   row("SSIM in the mouth", "self_reenactment.mouth_ssim", "");
   out += "coverage\n";
   row("tracked", "coverage.tracked", "frames");
+  row("ghost (output face, no driver face)", "coverage.ghost", "frames");
   row("fallback", "coverage.fallback", "frames");
   row("dropped", "coverage.dropped", "frames");
   for (const auto& f : r["flags"]) out += "flag: " + f.get<std::string>() + "\n";

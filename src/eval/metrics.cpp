@@ -60,10 +60,13 @@ Correlation correlate(const std::vector<double>& driver, const std::vector<doubl
   const double sd = stddev(driver, md), so = stddev(output, mo);
   c.driver_still = sd < still_std;
   c.output_still = so < still_std || so < still_ratio * sd;
-  if (c.driver_still || c.output_still) return c;
   double cov = 0;
   for (size_t i = 0; i < driver.size(); ++i) cov += (driver[i] - md) * (output[i] - mo);
-  c.r = std::clamp(cov / driver.size() / (sd * so), -1.0, 1.0);
+  cov /= static_cast<double>(driver.size());
+  if (c.driver_still) return c;
+  c.gain = cov / (sd * sd);  // a frozen output's gain is its (near-zero) slope
+  if (c.output_still) return c;
+  c.r = std::clamp(cov / (sd * so), -1.0, 1.0);
   return c;
 }
 

@@ -3,6 +3,7 @@
 // fidelity. No video here: the command feeds them, the tests give them known answers.
 #pragma once
 
+#include <limits>
 #include <vector>
 
 #include <opencv2/core.hpp>
@@ -22,9 +23,12 @@ ExpressionFeatures expression_features(const std::vector<cv::Point2f>& grid_land
 /// Pearson correlation of two series. A series whose standard deviation is below
 /// `still_std` carries no signal to correlate, nor does an output that moves less than
 /// `still_ratio` times the driver (a frozen output still jitters with the landmark fit):
-/// r is 0 and the side is flagged.
+/// r is 0 and the side is flagged. `gain` is the amplitude: the least-squares slope of the
+/// output on the driver (1: the output opens as far as the driver; 0.5: half as far), NaN
+/// where the driver is still.
 struct Correlation {
   double r = 0;
+  double gain = std::numeric_limits<double>::quiet_NaN();
   bool driver_still = false;
   bool output_still = false;
 };

@@ -28,6 +28,11 @@ TEST_CASE("eval metrics: correlation, quantiles, motion", "[eval]") {
   CHECK(eval::correlate(a, jitter, 1e-6, 0.15).output_still);
   CHECK(eval::correlate(a, jitter, 1e-6, 0.15).r == 0);
   CHECK(eval::correlate(a, half, 1e-6, 0.15).r == Approx(1));
+  // The gain is the amplitude: the slope of the output on the driver.
+  CHECK(eval::correlate(a, half, 1e-6, 0.15).gain == Approx(0.5));
+  CHECK(eval::correlate(a, b, 1e-6).gain == Approx(2));
+  CHECK(eval::correlate(a, jitter, 1e-6, 0.15).gain == Approx(0).margin(0.02));  // frozen
+  CHECK(std::isnan(eval::correlate({3, 3, 3, 3, 3}, a, 1e-6).gain));             // a still driver
   CHECK(eval::quantile({4, 1, 3, 2}, 0.5) == Approx(2.5));
   CHECK(eval::quantile({1, 2, 3, 4, 5}, 0.95) == Approx(4.8));
   CHECK(std::isnan(eval::quantile({}, 0.5)));

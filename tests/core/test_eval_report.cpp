@@ -34,10 +34,10 @@ struct SyntheticVideo {
   std::vector<eval::FaceObservation> obs;
 };
 
-/// Frame t: head turning and nodding, mouth and eyes opening on their own rhythms;
-/// `yaw_offset` turns every frame further.
+/// Frame t: head turning and nodding, mouth and eyes opening on their own rhythms (their
+/// swings scaled by `opening`); `yaw_offset` turns every frame further.
 SyntheticVideo make_video(const test::TemplateFixture& T, double yaw_offset, bool render,
-                          int freeze_at = -1) {
+                          int freeze_at = -1, double opening = 1) {
   const FrontalizeParams params = FrontalizeParams::from_config(T.config);
   const Camera cam = Camera::for_image(kFrame, params.focal_factor);
   const cv::Mat3b texture = test::grid_texture(T.grid.size());
@@ -47,8 +47,8 @@ SyntheticVideo make_video(const test::TemplateFixture& T, double yaw_offset, boo
     const Pose pose =
         pose_from_angles({-12 + 2.0 * k + yaw_offset, 6 * std::sin(k * 0.7), 3}, {0.5, -0.5, 42});
     std::vector<cv::Point2f> lm;
-    for (const auto& X :
-         expressive(T.frontal, 0.3 + 0.3 * std::sin(k * 0.9), 0.1 * std::cos(k * 1.3)))
+    for (const auto& X : expressive(T.frontal, 0.3 + opening * 0.3 * std::sin(k * 0.9),
+                                    opening * 0.1 * std::cos(k * 1.3)))
       lm.push_back(cv::Point2f(pose.project(X, cam)));
     cv::Mat3b frame;
     if (render) frame = test::render_face(T.shape, texture, T.grid, pose, cam, kFrame);
@@ -116,6 +116,33 @@ TEST_CASE("eval: an output identical to the driver: correlation 1, pose error 0,
   // Nothing is suspect but what was not measured.
   CHECK(r["flags"].dump() == R"x(["identity: not measured (no recogniser)"])x");
   CHECK(r["per_frame"].size() == kFrames);
+}
+
+TEST_CASE(
+    "eval: an output opening half as far: gains 0.5; faces on the driver's faceless "
+    "frames: ghosts",
+    "[eval]") {
+  test::TemplateFixture T;
+  const SyntheticVideo d = make_video(T, 0, false);
+  SECTION("the same openings: gains 1") {
+    const auto r = report_of(records(T, d, d));
+    CHECK(fig(r, "expression.mouth_gain") == Approx(1).margin(1e-9));
+    CHECK(fig(r, "expression.eye_gain") == Approx(1).margin(1e-9));
+    CHECK(fig(r, "coverage.ghost") == 0);
+  }
+  SECTION("half the swing: gains 0.5, the correlation still 1") {
+    const auto r = report_of(records(T, d, make_video(T, 0, false, -1, 0.5)));
+    CHECK(fig(r, "expression.mouth_corr") == Approx(1).margin(0.01));
+    CHECK(fig(r, "expression.mouth_gain") == Approx(0.5).margin(0.03));
+    CHECK(fig(r, "expression.eye_gain") == Approx(0.5).margin(0.03));
+  }
+  SECTION("three frames where the driver shows no face but the output does") {
+    auto r = records(T, d, d);
+    for (int t : {2, 5, 6}) r[t].driver.found = false;
+    const auto rep = report_of(r);
+    CHECK(fig(rep, "coverage.ghost") == 3);
+    CHECK(fig(rep, "coverage.tracked") == kFrames - 3);
+  }
 }
 
 TEST_CASE("eval: the canonical frame recovers the synthetic openings through head motion",

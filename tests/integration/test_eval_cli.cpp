@@ -2,6 +2,7 @@
 // stable JSON keys, plots, --require pass and fail (exit 3 naming the figure), bad input.
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <string>
@@ -239,4 +240,47 @@ TEST_CASE("persona eval without --output makes it by a mesh run and measures it"
   CHECK(bad.exit_code != 0);
   CHECK_THAT(bad.output, Contains("--output excludes --mode"));
   fs::remove_all(dir);
+}
+
+TEST_CASE("tools/eval-suite: a folder of drivers in one table, each model built once",
+          "[integration][eval]") {
+  TempDir dir("suite");
+  const fs::path clips = dir / "drivers", out = dir / "out";
+  fs::create_directories(clips);
+  // Two drivers: a second of the AOC clip, and the same mirrored (another face to the tool).
+  REQUIRE(sh("ffmpeg -nostdin -v error -i " + q(kSamples / "aoc/aoc.mp4") +
+             " -frames:v 25 -an -c:v libx264 -preset ultrafast " + q(clips / "a.mp4")) == 0);
+  REQUIRE(sh("ffmpeg -nostdin -v error -i " + q(kSamples / "aoc/aoc.mp4") +
+             " -frames:v 25 -an -vf hflip -c:v libx264 -preset ultrafast " + q(clips / "b.mp4")) ==
+          0);
+  const std::string suite = std::string(PERSONA_SOURCE_DIR) + "/tools/eval-suite --persona '" +
+                            PERSONA_EXE + "' " + q(kModels / "obama.persona") + " " + q(clips) +
+                            " " + q(out) + " -- --set run.visible_mark=false";
+  const CommandResult r = run_command(suite);
+  INFO(r.output);
+  REQUIRE(r.exit_code == 0);
+  // The table: a header and a row per driver, every column filled.
+  std::ifstream tsv(out / "suite.tsv");
+  std::vector<std::string> rows;
+  for (std::string line; std::getline(tsv, line);) rows.push_back(line);
+  REQUIRE(rows.size() == 3);
+  CHECK_THAT(rows[0], Contains("expression.mouth_gain") && Contains("coverage.ghost") &&
+                          Contains("fps") && Contains("p99_ms"));
+  for (const std::string name : {"a", "b"}) {
+    const auto row = std::find_if(rows.begin(), rows.end(), [&](const std::string& l) {
+      return l.rfind(name + "\t", 0) == 0;
+    });
+    REQUIRE(row != rows.end());
+    CHECK(std::count(row->begin(), row->end(), '\t') ==
+          std::count(rows[0].begin(), rows[0].end(), '\t'));
+    CHECK(fs::exists(out / "models" / (name + ".persona")));
+  }
+  const auto j = read_json(out / "suite.json");
+  CHECK(at(j, "a.eval.frames").get<int>() == 25);
+  CHECK(at(j, "b.run.frames_out").get<int>() == 25);
+  CHECK(at(j, "a.eval.coverage.ghost").get<int>() == 0);
+  // A second run reuses the models (the build logs are not written again).
+  fs::remove(out / "a.build.log");
+  REQUIRE(run_command(suite).exit_code == 0);
+  CHECK_FALSE(fs::exists(out / "a.build.log"));
 }
