@@ -5,6 +5,8 @@
 #include <fstream>
 #include <iterator>
 
+#include <signal.h>
+
 #include <catch2/catch.hpp>
 #include <nlohmann/json.hpp>
 
@@ -65,11 +67,16 @@ TEST_CASE("faults: stdin that goes quiet: a timeout, the frames before it writte
           "[integration]") {
   TempDir dir;
   const std::string clip = make_clip(dir, 2), out = dir / "out.mp4", stats = dir / "s.json";
-  // Two thirds of the clip, then a writer that keeps the pipe open and says nothing.
+  // Two thirds of the clip, then a writer that keeps the pipe open and says nothing until
+  // persona has ended (a watchdog of 60 s): however slowly persona gets through the data
+  // before, it then sees the silence.
   const auto part = fs::file_size(clip) * 2 / 3;
+  const std::string ended = dir / "ended";
   const CommandResult r = run_command(
-      "{ head -c " + std::to_string(part) + " '" + clip + "'; sleep 3; } | timeout 60 " +
-      persona_cmd("run -i - -o '" + out + "' --stats '" + stats + "' --set run.input_timeout_s=1"));
+      "{ head -c " + std::to_string(part) + " '" + clip + "'; for i in $(seq 600); do [ -e '" +
+      ended + "' ] && break; sleep 0.1; done; } | { timeout 60 " +
+      persona_cmd("run -i - -o '" + out + "' --stats '" + stats + "' --set run.input_timeout_s=1") +
+      "; rc=$?; touch '" + ended + "'; exit $rc; }");
   INFO(r.output);
   REQUIRE(r.exit_code == 1);
   REQUIRE(r.output.find("persona: stdin: no data for 1 s; the input stalled "
@@ -185,10 +192,20 @@ TEST_CASE("faults: signals: a playable output or the old file, never a partial o
     REQUIRE(file_bytes(out) == old);
   }
   SECTION("SIGINT while stdin is still being opened: exit 130, nothing written") {
+    // A writer silent until persona has ended; the signal once persona handles it (how long
+    // a process takes to get there depends on the machine's load).
+    const std::string ended = dir / "ended", pid_file = dir / "pid", rc_file = dir / "rc";
     REQUIRE(
-        sh("sleep 3 | " +
-           persona_cmd("run -i - -o '" + out + "' --set run.input_timeout_s=30 2>'" + err + "'") +
-           " & pid=$!; sleep 1.5; kill -INT $pid; wait $pid") == 130);
+        sh("( { for i in $(seq 600); do [ -e '" + ended + "' ] && break; sleep 0.1; done; } | " +
+           persona_cmd("run -i - -o '" + out + "' --set run.input_timeout_s=60 2>'" + err + "'") +
+           " & echo $! > '" + pid_file + "'; wait $!; echo $? > '" + rc_file + "'; touch '" +
+           ended + "' ) &") == 0);
+    REQUIRE(sh("for i in $(seq 600); do [ -s '" + pid_file + "' ] && break; sleep 0.1; done") == 0);
+    const pid_t pid = std::stoi(file_bytes(pid_file));
+    REQUIRE(wait_until_catches(pid, SIGINT));
+    REQUIRE(::kill(pid, SIGINT) == 0);
+    REQUIRE(sh("for i in $(seq 600); do [ -s '" + rc_file + "' ] && break; sleep 0.1; done") == 0);
+    REQUIRE(file_bytes(rc_file) == "130\n");
     REQUIRE(file_bytes(err).rfind("persona: interrupted; nothing written\n", 0) == 0);
     REQUIRE(file_bytes(out) == old);
     REQUIRE(!has_temp_files(dir.path));
