@@ -60,11 +60,21 @@ file(GLOB V4L2_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/v4l2/test_*.c
 add_executable(test_v4l2 ${V4L2_TESTS})
 target_include_directories(test_v4l2 PRIVATE ${CMAKE_SOURCE_DIR})
 target_link_libraries(test_v4l2 PRIVATE persona_io Catch2::Catch2WithMain persona_warnings)
-target_compile_definitions(test_v4l2 PRIVATE ${PERSONA_TEST_DEFS})
+target_compile_definitions(test_v4l2 PRIVATE ${PERSONA_TEST_DEFS}
+  PERSONA_TEST_MODELS_DIR="${TEST_MODELS_DIR}")
 add_dependencies(test_v4l2 persona)
 add_test(NAME v4l2_guest
-  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/v4l2/run_in_guest.sh ${CMAKE_SOURCE_DIR} $<TARGET_FILE:test_v4l2>)
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/v4l2/run_in_guest.sh ${CMAKE_SOURCE_DIR}
+          $<TARGET_FILE:test_v4l2> [v4l2])
 set_tests_properties(v4l2_guest PROPERTIES LABELS v4l2 SKIP_RETURN_CODE 77 TIMEOUT 900)
+# The puppet on a camera: two models loaded and a third built in the emulated machine, ~20 min
+# of it, so its own label (v4l2_puppet), left out of the README's test command and run by
+# .ci/v4l2-puppet.
+add_test(NAME v4l2_puppet_guest
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/v4l2/run_in_guest.sh ${CMAKE_SOURCE_DIR}
+          $<TARGET_FILE:test_v4l2> [v4l2_puppet])
+set_tests_properties(v4l2_puppet_guest PROPERTIES LABELS v4l2_puppet SKIP_RETURN_CODE 77
+                                                  TIMEOUT 2400 FIXTURES_REQUIRED sample_models)
 
 # Fuzz targets and their corpus replay, the soak run of the live puppet graph, the small
 # ThreadSanitizer build (issue 7); the kernels' benchmarks.
