@@ -34,6 +34,18 @@ GridCorrespondence stretch(float wobble) {
   return c;
 }
 
+// The puppet vertices of the blink pair's upper lid: driver rows 24-26, away from the lid's
+// ends (columns 20-40).
+std::vector<cv::Point> upper_lid(const GridCorrespondence& c) {
+  std::vector<cv::Point> lid;
+  for (int v = 0; v < c.puppet_to_driver.rows; ++v)
+    for (int u = 20; u <= 40; ++u) {
+      const float dv = c.puppet_to_driver(v, u)[1];
+      if (dv >= 24 && dv <= 26) lid.emplace_back(u, v);
+    }
+  return lid;
+}
+
 }  // namespace
 
 TEST_CASE("transfer: the paper's blink closes a 1.5x taller eye by 1.5x the motion", "[transfer]") {
@@ -58,19 +70,15 @@ TEST_CASE("transfer: the paper's blink closes a 1.5x taller eye by 1.5x the moti
 
   // The puppet's upper lid (driver rows 24-26, away from the lid's ends) travels 1.5 cm: its
   // own eye height, onto its own lower lid.
-  int checked = 0;
-  for (int v = 0; v < 100; ++v)
-    for (int u = 20; u <= 40; ++u) {
-      const float dv = c.puppet_to_driver(v, u)[1];
-      if (dv < 24 || dv > 26) continue;
-      INFO("puppet vertex (" << u << ", " << v << ")");
-      CHECK(transfer.raw_magnitude()(v, u) == Approx(1.5 * eye_cm).epsilon(1e-3));
-      CHECK(out(v, u)[1] == Approx(-1.5 * eye_cm).epsilon(0.05));
-      CHECK(std::abs(out(v, u)[0]) < 1e-4);
-      CHECK(std::abs(out(v, u)[2]) < 1e-4);
-      ++checked;
-    }
-  CHECK(checked > 60);
+  const auto lid_vertices = upper_lid(c);
+  CHECK(lid_vertices.size() > 60);
+  for (const cv::Point& p : lid_vertices) {
+    INFO("puppet vertex " << p);
+    CHECK(transfer.raw_magnitude()(p) == Approx(1.5 * eye_cm).epsilon(1e-3));
+    CHECK(out(p)[1] == Approx(-1.5 * eye_cm).epsilon(0.05));
+    CHECK(std::abs(out(p)[0]) < 1e-4);
+    CHECK(std::abs(out(p)[2]) < 1e-4);
+  }
   // Where the driver does not move, neither does the puppet.
   CHECK(cv::norm(out.row(10)) < 1e-3);
 }
@@ -100,16 +108,12 @@ TEST_CASE("transfer: F(B(x')) != x': no motion moves nothing, a motion keeps its
     delta(cv::Rect(15, 23, 31, 5)).setTo(cv::Vec3f(0, -1, 0));
     DeformationTransfer transfer(driver, puppet, c, params);
     transfer.process(delta);
-    int checked = 0;
-    for (int v = 0; v < 100; ++v)
-      for (int u = 20; u <= 40; ++u) {
-        const float dv = c.puppet_to_driver(v, u)[1];
-        if (dv < 24 || dv > 26) continue;
-        INFO("puppet vertex (" << u << ", " << v << ")");
-        CHECK(transfer.raw_magnitude()(v, u) == Approx(1.5).margin(0.01 / pg.px_per_cm));
-        ++checked;
-      }
-    CHECK(checked > 50);
+    const auto lid = upper_lid(c);
+    CHECK(lid.size() > 50);
+    for (const cv::Point& p : lid) {
+      INFO("puppet vertex " << p);
+      CHECK(transfer.raw_magnitude()(p) == Approx(1.5).margin(0.01 / pg.px_per_cm));
+    }
   }
 }
 
