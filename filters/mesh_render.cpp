@@ -46,6 +46,7 @@ FrameFormat MeshRenderStage::configure(const FrameFormat& input) {
 
 void MeshRenderStage::process(FrameRecord& frame) {
   if (!frame.pose || frame.puppet_displacement.empty()) {
+    if (!held_.alters()) return;  // the driver's frame as it is: no copy
     cv::Mat3b panel = cv::Mat3b(frame.image).clone();
     held_.show(panel);
     frame.image = panel;

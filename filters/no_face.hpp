@@ -30,6 +30,8 @@ class HeldFace {
   void configure(double fps);
   /// Whether frames with a face should be kept (only `hold` needs them).
   bool keeps() const { return params_.policy == NoFacePolicy::hold; }
+  /// Whether show() may change a frame (`driver` shows it as it is).
+  bool alters() const { return params_.policy != NoFacePolicy::driver; }
   /// A frame with a face: its face as drawn at `at` (colour 0-255, coverage 0-1).
   void keep(const cv::Rect& at, const cv::Mat3f& colour, const cv::Mat1f& coverage);
   /// A frame without a face: `panel` (the live frame, or the `face` mode's background) as the
