@@ -4,6 +4,7 @@
 // the expression texture against the neutral one.
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
@@ -11,6 +12,7 @@
 #include <vector>
 
 #include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
 
 #include "io/media/video_reader.hpp"
 #include "tests/support/command.hpp"
@@ -169,4 +171,43 @@ TEST_CASE(
   CHECK(at(expression, "mouth_ssim") > at(neutral, "mouth_ssim"));
   // The rest of the face is no worse for it.
   CHECK(at(expression, "ssim") >= at(neutral, "ssim"));
+}
+
+TEST_CASE("run: a still driver gives a still puppet", "[integration][run_composite]") {
+  // One frame of the AOC clip 50 times, lossless: the driver does not move, so nothing of the
+  // puppet may move either: no jitter from the tracker, the flow's warm start or the texture.
+  TempDir dir("still");
+  const std::string frame = dir / "frame.png", in = dir / "still.mkv", out = dir / "out.y4m";
+  REQUIRE(sh("ffmpeg -nostdin -v error -i '" + kClip + "' -vf 'select=eq(n\\,60)' -frames:v 1 '" +
+             frame + "'") == 0);
+  REQUIRE(sh("ffmpeg -nostdin -v error -loop 1 -framerate 25 -i '" + frame +
+             "' -frames:v 50 -pix_fmt yuv420p -c:v ffv1 '" + in + "'") == 0);
+  // y4m: raw frames, so the comparison sees persona's output and no encoder's noise.
+  const auto r = run_command(persona_cmd("run --mode composite -i '" + in + "' -o '" + out +
+                                         "' --puppet '" + (kModels / "obama.persona").string() +
+                                         "' --driver-model '" + (kModels / "aoc.persona").string() +
+                                         "' --set run.visible_mark=false"));
+  INFO(r.output);
+  REQUIRE(r.exit_code == 0);
+  const cv::Rect face(156, 156, 200, 200);  // the face's box in the 512x512 clip
+  io::VideoReader driver(in), output(out);
+  cv::Mat d, o, previous, diff;
+  double change = 0, worst = 0, puppet = 0;
+  int frames = 0;
+  while (driver.read(d) && output.read(o)) {
+    cv::absdiff(d(face), o(face), diff);
+    puppet += cv::mean(diff)[0];
+    if (!previous.empty()) {
+      cv::absdiff(o(face), previous(face), diff);
+      const double c = cv::mean(diff)[0];
+      change += c;
+      worst = std::max(worst, c);
+    }
+    o.copyTo(previous);
+    ++frames;
+  }
+  REQUIRE(frames == 50);
+  INFO("mean change " << change / 49 << ", largest " << worst << " gray levels");
+  CHECK(puppet / 50 > 8);     // the puppet is there, not the driver's face
+  CHECK(change / 49 <= 0.5);  // and it stays where it is
 }
