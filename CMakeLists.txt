@@ -43,6 +43,10 @@ target_compile_options(persona_warnings INTERFACE -Wall -Wextra)
 if(PERSONA_SANITIZE)
   target_compile_options(persona_warnings INTERFACE -fsanitize=${PERSONA_SANITIZE} -fno-omit-frame-pointer)
   target_link_options(persona_warnings INTERFACE -fsanitize=${PERSONA_SANITIZE})
+  if(PERSONA_SANITIZE MATCHES "fuzzer")
+    target_compile_options(persona_warnings INTERFACE
+      -fsanitize-coverage-ignorelist=${CMAKE_CURRENT_SOURCE_DIR}/tests/fuzz/coverage.ignore)
+  endif()
 endif()
 
 add_subdirectory(src)
