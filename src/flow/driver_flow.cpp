@@ -27,7 +27,8 @@ DriverFlowParams DriverFlowParams::from_config(const Config& cfg) {
       static_cast<int>(cfg.integer("driver_flow.fixed_point_iterations", 1, 100));
   p.sor_iterations = static_cast<int>(cfg.integer("driver_flow.sor_iterations", 1, 100));
   p.max_refinement_px = cfg.real("driver_flow.max_refinement_px", 0.0, 100.0);
-  p.tps_lambda = cfg.real("tps.lambda", 0.0, 1e9);
+  p.mouth_margin_px = cfg.real("driver_flow.mouth_margin_px", -1.0, 100.0);
+  p.tps_lambda = cfg.real("driver_flow.tps_lambda", 0.0, 1e9);
   p.tps_step = static_cast<int>(cfg.integer("driver_flow.tps_step", 1, 64));
   p.frontalize = FrontalizeParams::from_config(cfg);
   return p;
@@ -338,6 +339,21 @@ DriverFlow::DriverFlow(const PersonaModel& driver, const DriverFlowParams& param
                                 static_cast<float>(params.gamma), params.fixed_point_iterations,
                                 params.sor_iterations}) {
   driver.mask.convertTo(weight_, CV_32F, 1.0 / 255);
+  if (params.mouth_margin_px >= 0) {
+    // Lips that part uncover what the mean expression does not show (the mouth's interior):
+    // brightness constancy fails there, and a smooth flow from lips that meet in the mean to
+    // lips apart in the frame pulls them back together. Their motion is the fiducials' alone.
+    std::vector<cv::Point> lips;
+    for (int i = 48; i <= 59; ++i)
+      lips.emplace_back(cvRound(driver.mean_fiducials[i].x), cvRound(driver.mean_fiducials[i].y));
+    cv::Mat1b mouth(weight_.size(), uchar(0));
+    cv::fillConvexPoly(mouth, lips, 255);
+    const int grow = cvRound(params.mouth_margin_px);
+    if (grow > 0)
+      cv::dilate(mouth, mouth,
+                 cv::getStructuringElement(cv::MORPH_ELLIPSE, {2 * grow + 1, 2 * grow + 1}));
+    weight_.setTo(0, mouth);
+  }
   cv::GaussianBlur(weight_, weight_, cv::Size(0, 0), 3.0);
 }
 
@@ -367,13 +383,18 @@ cv::Mat2f DriverFlow::flow(const cv::Mat1f& frontal, const cv::Mat1b& visible,
       cv::resize(init, flow_small_, small, 0, 0, cv::INTER_AREA);
       scale_flow(flow_small_, float(sx), float(sy));
     }
+    flow_small_.copyTo(init_small_);
     refine_.refine(from_small_, to_small_, flow_small_);
+    // Only the refinement goes through the coarse grid: the TPS keeps its full resolution
+    // (resampled whole, its detail where fiducials are a few px apart was blurred).
+    flow_small_ -= init_small_;
     if (halved) {
       double_flow(flow_small_, f);
     } else {
       cv::resize(flow_small_, f, init.size(), 0, 0, cv::INTER_LINEAR);
       scale_flow(f, float(1 / sx), float(1 / sy));
     }
+    f += init;
   }
   limit_refinement(f, init, visible, weight_, static_cast<float>(params_.max_refinement_px));
   return f;

@@ -24,7 +24,8 @@ struct DriverFlowParams {
   int fixed_point_iterations = 5;  ///< its outer (linearisation) iterations
   int sor_iterations = 5;          ///< its inner SOR iterations per outer one
   double max_refinement_px = 1;    ///< how far the dense flow may depart from the fiducials' TPS
-  double tps_lambda = 10;          ///< the initialising TPS (paper eq. 1)
+  double mouth_margin_px = 3;      ///< the lips, grown by this (grid px): the TPS alone
+  double tps_lambda = 10;          ///< the initialising TPS's smoothing (math/tps.hpp)
   int tps_step = 4;                ///< the TPS is evaluated exactly every tps_step grid px
   FrontalizeParams frontalize;
 
@@ -93,7 +94,7 @@ class DriverFlow {
   cv::Mat2f map_;
   cv::Mat warped_;
   cv::Mat1b gray8_, from8_, to8_, from_small_, to_small_;
-  cv::Mat2f flow_small_;
+  cv::Mat2f flow_small_, init_small_;
   Result result_;
 };
 

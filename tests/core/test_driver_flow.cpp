@@ -128,6 +128,59 @@ TEST_CASE("driver flow: a frontalized face warped by a known smooth field is rec
   CHECK(before / n > 1.0);
 }
 
+TEST_CASE("driver flow: lips that part move with their fiducials, not back together",
+          "[driver_flow]") {
+  // The frame: the mouth opens, the lips 3 px up and down from the line where the mean's meet
+  // with a dark interior between (what the mean expression does not show). The fiducials see
+  // it; brightness constancy cannot, and a smooth flow pulls the parting lips together.
+  SyntheticDriver S;
+  const cv::Size size = S.T.grid.size();
+  const auto& F = S.T.frontal.landmarks;
+  const float line = (F[62].y + F[66].y) / 2, left = F[48].x, right = F[54].x, open = 3;
+  cv::Mat2f g(size, cv::Vec2f(0, 0));  // frame(x) = lit(x + g(x))
+  cv::Mat1b gap(size, uchar(0));
+  for (int y = 0; y < size.height; ++y)
+    for (int x = 0; x < size.width; ++x) {
+      const float along = x < left ? left - x : x > right ? x - right : 0;
+      const float fade = std::exp(-along * along / 50), dy = y - line;
+      const float reach = std::exp(-std::max(0.f, std::abs(dy) - open) / 12);
+      if (std::abs(dy) < open * fade) gap(y, x) = 255;
+      g(y, x) = {0, (dy < 0 ? open : -open) * fade * reach};
+    }
+  const cv::Mat1f lit = S.lit(cv::normalize(cv::Vec3f(0.3f, 0.4f, 1.f)), 0.25f);
+  cv::Mat1f frontal;
+  cv::remap(lit, frontal, map_from_displacement(g), cv::noArray(), cv::INTER_CUBIC,
+            cv::BORDER_REPLICATE);
+  frontal.setTo(20, gap);
+  // The fiducials where the frame shows them: the lips' 3 px up or down.
+  std::vector<cv::Point2f> mean, now;
+  for (int i : kFiducialIndices) {
+    cv::Point2f y = F[i];
+    for (int it = 0; it < 20; ++it) {
+      const cv::Vec2f gy = g(cv::Point(cvRound(y.x), cvRound(y.y)));
+      y = F[i] - cv::Point2f(gy[0], gy[1]);
+    }
+    mean.push_back(F[i]);
+    now.push_back(y);
+  }
+  const cv::Mat2f init = displacement_from_map(ThinPlateSpline(mean, now, 10.0).map(size));
+  // The opening the flow gives the inner lips, against the fiducials' TPS's.
+  const auto opening = [&](const cv::Mat2f& w) {
+    return w(cv::Point(cvRound(F[66].x), cvRound(F[66].y)))[1] -
+           w(cv::Point(cvRound(F[62].x), cvRound(F[62].y)))[1];
+  };
+  DriverFlowParams params = DriverFlowParams::from_config(S.T.config);
+  const double fiducials = opening(init);
+  const double flow = opening(DriverFlow(S.model, params).flow(frontal, S.T.shape.mask, init));
+  params.mouth_margin_px = -1;  // the dense flow refines the lips too
+  const double refined = opening(DriverFlow(S.model, params).flow(frontal, S.T.shape.mask, init));
+  INFO("inner lips' opening: fiducials' TPS " << fiducials << " px, the flow " << flow
+                                              << " px, refined there too " << refined << " px");
+  CHECK(fiducials > open);  // the TPS's smoothing (lambda 10) keeps two thirds of 2 x open
+  CHECK(std::abs(flow - fiducials) < 0.02 * fiducials);
+  CHECK(refined < fiducials - 0.5);  // what the lips lost before
+}
+
 TEST_CASE("driver flow: a change of light alone gives near-zero flow", "[driver_flow]") {
   SyntheticDriver S;
   DriverFlow flow(S.model, DriverFlowParams::from_config(S.T.config));
