@@ -144,8 +144,7 @@ std::vector<std::unique_ptr<Stage>> puppet_stages(const std::string& mode, const
   // most of a run's start.
   const bool mesh = mode == "mesh";
   std::vector<std::unique_ptr<Stage>> stages(mesh ? 5 : 6);
-  CorrespondenceParams corr;
-  corr.alpha = cfg.real("driver_flow.alpha", 0.0, 1000.0);
+  const CorrespondenceParams corr = CorrespondenceParams::from_config(cfg);
   tbb::task_group made;
   made.run([&] { stages[0] = std::make_unique<TrackStage>(TrackParams::from_config(cfg)); });
   made.run([&] {

@@ -70,6 +70,13 @@ cv::Mat2f smooth_warp(cv::Size size, cv::Point2f centre, cv::Vec2f amplitude, fl
   return d;
 }
 
+/// The Jacobian determinant of a map of absolute positions at a pixel (central differences).
+double jacobian_determinant(const cv::Mat2f& map, int x, int y) {
+  const cv::Vec2f du = (map(y, x + 1) - map(y, x - 1)) / 2,
+                  dv = (map(y + 1, x) - map(y - 1, x)) / 2;
+  return double(du[0]) * dv[1] - double(du[1]) * dv[0];
+}
+
 }  // namespace
 
 TEST_CASE("driver flow: a frontalized face warped by a known smooth field is recovered",
@@ -311,8 +318,17 @@ TEST_CASE("correspondence: a puppet that is the driver with a wider mouth, under
   };
   driver.average_dense = to_bgr(d_avg);
   puppet.average_dense = to_bgr(p_avg);
+  // The puppet's model has its fiducials where its average shows them (x' + g(x') = x).
+  for (cv::Point2f& p : puppet.mean_fiducials) {
+    const cv::Point2f x = p;
+    for (int it = 0; it < 20; ++it) {
+      const cv::Vec2f gp = g(cv::Point(cvRound(p.x), cvRound(p.y)));
+      p = x - cv::Point2f(gp[0], gp[1]);
+    }
+  }
 
-  const GridCorrespondence c = grid_correspondence(driver, puppet, {});
+  const GridCorrespondence c =
+      grid_correspondence(driver, puppet, CorrespondenceParams::from_config(S.T.config));
   cv::Mat1b inner;
   cv::erode(S.T.shape.mask, inner, cv::Mat(), cv::Point(-1, -1), 10);
   double err = 0, back = 0;
@@ -332,6 +348,20 @@ TEST_CASE("correspondence: a puppet that is the driver with a wider mouth, under
   INFO("forward error " << err / n << " px, backward " << back / n << " px");
   CHECK(err / n < 0.5);
   CHECK(back / n < 0.5);
+  // A match of two faces folds nowhere: its Jacobian's determinant (1 for the identity; the
+  // puppet's mouth is 10 % wider) stays near 1 over the face.
+  for (const cv::Mat2f* map : {&c.driver_to_puppet, &c.puppet_to_driver}) {
+    double lo = 1e9, hi = -1e9;
+    for (int y = 1; y + 1 < size.height; ++y)
+      for (int x = 1; x + 1 < size.width; ++x) {
+        if (!inner(y, x)) continue;
+        const double det = jacobian_determinant(*map, x, y);
+        lo = std::min(lo, det), hi = std::max(hi, det);
+      }
+    INFO("Jacobian determinant " << lo << " to " << hi);
+    CHECK(lo > 0.7);
+    CHECK(hi < 1.3);
+  }
 }
 
 TEST_CASE("driver flow: the flow halved and doubled as cv::resize and a scaling make it",

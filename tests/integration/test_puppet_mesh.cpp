@@ -4,6 +4,8 @@
 
 #include <filesystem>
 
+#include <opencv2/imgproc.hpp>
+
 #include "eval/metrics.hpp"
 #include "face/canonical.hpp"
 #include "face/landmarks.hpp"
@@ -29,7 +31,8 @@ TEST_CASE("puppet mesh: the Obama model's lips follow the AOC driver's",
   TrackStage track(TrackParams::from_config(cfg));
   PoseStage pose(driver, PoseParams::from_config(cfg));
   DriverFlowStage flow(driver, DriverFlowParams::from_config(cfg));
-  TransferStage transfer(driver, puppet, TransferParams::from_config(cfg, puppet.grid), {});
+  TransferStage transfer(driver, puppet, TransferParams::from_config(cfg, puppet.grid),
+                         CorrespondenceParams::from_config(cfg));
   io::VideoReader reader(std::string(PERSONA_SAMPLES_DIR) + "/aoc/aoc.mp4");
   const FrameFormat fmt{reader.info().width, reader.info().height, reader.info().fps};
   for (Stage* s : std::initializer_list<Stage*>{&track, &pose, &flow, &transfer}) s->configure(fmt);
@@ -118,4 +121,44 @@ TEST_CASE("puppet mesh: the Obama model's lips follow the AOC driver's",
   CHECK(median(yaw_error) < 3.0);
   CHECK(median(roll_error) < 3.0);
   CHECK(std::abs(median(pitch_offset)) < 3.0);
+}
+
+TEST_CASE("correspondence: the AOC and Obama models match without folds, features on features",
+          "[integration][puppet_mesh]") {
+  // Two people's smooth averages: where a patch search mismatched them, the correspondence
+  // folded (its Jacobian's determinant below zero) and the puppet's mesh with it.
+  const std::filesystem::path models = PERSONA_TEST_MODELS_DIR;
+  const PersonaModel driver = io::read_model(models / "aoc.persona");
+  const PersonaModel puppet = io::read_model(models / "obama.persona");
+  const GridCorrespondence c = grid_correspondence(
+      driver, puppet, CorrespondenceParams::from_config(Config::load_default()));
+  const auto check = [](const cv::Mat2f& map, const cv::Mat1b& from_mask,
+                        const std::vector<cv::Point2f>& from, const std::vector<cv::Point2f>& to,
+                        const char* name) {
+    cv::Mat1b inner;
+    cv::erode(from_mask, inner, cv::Mat(), cv::Point(-1, -1), 3);
+    int n = 0, folded = 0, squeezed = 0;
+    for (int y = 1; y + 1 < map.rows; ++y)
+      for (int x = 1; x + 1 < map.cols; ++x) {
+        if (!inner(y, x)) continue;
+        const cv::Vec2f du = (map(y, x + 1) - map(y, x - 1)) / 2,
+                        dv = (map(y + 1, x) - map(y - 1, x)) / 2;
+        const double det = double(du[0]) * dv[1] - double(du[1]) * dv[0];
+        ++n, folded += det <= 0, squeezed += det < 0.25;
+      }
+    // The fiducials land on the other face's (eyes on eyes, mouth on mouth).
+    double err = 0;
+    for (int i : kFiducialIndices) {
+      const cv::Vec2f at = bilinear(map, from[i]);
+      err += cv::norm(cv::Point2f(at[0], at[1]) - to[i]);
+    }
+    err /= kFiducials;
+    INFO(name << ": " << folded << " folded and " << squeezed << " squeezed below 1/4 of " << n
+              << " face pixels; fiducials " << err << " px from the other face's");
+    CHECK(folded == 0);
+    CHECK(squeezed < n / 1000);
+    CHECK(err < 1.0);
+  };
+  check(c.driver_to_puppet, driver.mask, driver.mean_fiducials, puppet.mean_fiducials, "F");
+  check(c.puppet_to_driver, puppet.mask, puppet.mean_fiducials, driver.mean_fiducials, "B");
 }
