@@ -109,6 +109,8 @@ nlohmann::json make_report(const std::vector<FrameRecord>& frames, const RunCoun
                      {"eye_corr", figure(measured ? eyes.r : kNotMeasured)},
                      {"mouth_gain", figure(measured ? mouth.gain : kNotMeasured)},
                      {"eye_gain", figure(measured ? eyes.gain : kNotMeasured)},
+                     {"mouth_ceiling", figure(measured ? mouth.ceiling : kNotMeasured)},
+                     {"eye_ceiling", figure(measured ? eyes.ceiling : kNotMeasured)},
                      {"residual", figure(mean(residuals))},
                      {"mouth_frozen", measured && mouth.output_still},
                      {"eye_frozen", measured && eyes.output_still},
@@ -228,6 +230,8 @@ std::string report_table(const nlohmann::json& r) {
   row("eye opening correlation", "expression.eye_corr", "");
   row("mouth opening gain (output/driver)", "expression.mouth_gain", "");
   row("eye opening gain (output/driver)", "expression.eye_gain", "");
+  row("mouth corr ceiling (driver noise)", "expression.mouth_ceiling", "");
+  row("eye corr ceiling (driver noise)", "expression.eye_ceiling", "");
   row("residual (inter-ocular)", "expression.residual", "");
   out += "pose\n";
   row("error median", "pose.median_deg", "deg");

@@ -64,10 +64,21 @@ Correlation correlate(const std::vector<double>& driver, const std::vector<doubl
   for (size_t i = 0; i < driver.size(); ++i) cov += (driver[i] - md) * (output[i] - mo);
   cov /= static_cast<double>(driver.size());
   if (c.driver_still) return c;
+  const double noise = series_noise(driver);
+  c.ceiling = std::max(0.0, 1 - noise * noise / (sd * sd));
   c.gain = cov / (sd * sd);  // a frozen output's gain is its (near-zero) slope
   if (c.output_still) return c;
   c.r = std::clamp(cov / (sd * so), -1.0, 1.0);
   return c;
+}
+
+double series_noise(const std::vector<double>& x) {
+  if (x.size() < 2) return 0;
+  std::vector<double> steps;
+  for (size_t i = 1; i < x.size(); ++i) steps.push_back(std::abs(x[i] - x[i - 1]));
+  auto mid = steps.begin() + steps.size() / 2;
+  std::nth_element(steps.begin(), mid, steps.end());
+  return *mid / (0.6745 * std::sqrt(2.0));
 }
 
 std::vector<double> expression_residuals(const std::vector<std::vector<cv::Point2f>>& driver,

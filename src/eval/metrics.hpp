@@ -25,15 +25,24 @@ ExpressionFeatures expression_features(const std::vector<cv::Point2f>& grid_land
 /// `still_ratio` times the driver (a frozen output still jitters with the landmark fit):
 /// r is 0 and the side is flagged. `gain` is the amplitude: the least-squares slope of the
 /// output on the driver (1: the output opens as far as the driver; 0.5: half as far), NaN
-/// where the driver is still.
+/// where the driver is still. `ceiling` is the highest r a perfect output can reach when the
+/// landmarks measure both series with the driver's noise: 1 - noise^2 / variance, the noise
+/// the white part of the driver's series (series_noise); the least-squares gain of such an
+/// output is attenuated by the same factor (regression dilution).
 struct Correlation {
   double r = 0;
   double gain = std::numeric_limits<double>::quiet_NaN();
+  double ceiling = std::numeric_limits<double>::quiet_NaN();
   bool driver_still = false;
   bool output_still = false;
 };
 Correlation correlate(const std::vector<double>& driver, const std::vector<double>& output,
                       double still_std, double still_ratio = 0);
+
+/// The standard deviation of a series' white noise, from its frame-to-frame steps: the
+/// median |x[i+1] - x[i]| over 0.6745 sqrt(2) (the median absolute deviation of the steps,
+/// robust to the few large ones real motion makes). 0 for fewer than two samples.
+double series_noise(const std::vector<double>& x);
 
 /// Per-frame distance of expression residuals: each face's landmarks minus that face's mean
 /// over the frames (so identity does not count), the mean over the 49 fiducials of the

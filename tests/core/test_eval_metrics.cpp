@@ -2,6 +2,7 @@
 #include <catch2/catch.hpp>
 
 #include <cmath>
+#include <random>
 
 #include <opencv2/imgproc.hpp>
 
@@ -42,6 +43,34 @@ TEST_CASE("eval metrics: correlation, quantiles, motion", "[eval]") {
   mask(cv::Rect(5, 0, 10, 20)) = 255;
   CHECK(eval::mean_abs_change(x, y, mask) == Approx(10));  // half the mask changed by 20
   CHECK(std::isnan(eval::mean_abs_change(x, y, cv::Mat1b(20, 20, uchar(0)))));
+}
+
+TEST_CASE("eval metrics: the correlation a perfect output can reach through the landmarks' noise",
+          "[eval]") {
+  // A mouth opening slowly (0.5 Hz at 30 fps) by amplitude A, measured on driver and output
+  // alike with white noise sigma: a perfect output correlates at A^2 / (A^2 + sigma^2) on
+  // average, its gain attenuated by the same factor, and the ceiling says so from the
+  // driver's series alone.
+  std::mt19937 rng(11);
+  for (const double snr : {0.5, 1.0, 3.0}) {
+    const double sigma = 0.004, amplitude = snr * sigma;  // the sine's standard deviation
+    std::normal_distribution<double> noise(0, sigma);
+    std::vector<double> driver, output;
+    for (int i = 0; i < 3000; ++i) {
+      const double open = 0.05 + amplitude * std::sqrt(2.0) * std::sin(2 * M_PI * 0.5 * i / 30);
+      driver.push_back(open + noise(rng));
+      output.push_back(open + noise(rng));
+    }
+    const double expected = snr * snr / (snr * snr + 1);
+    const auto c = eval::correlate(driver, output, 1e-6);
+    INFO("signal/noise " << snr << ": r " << c.r << ", gain " << c.gain << ", ceiling " << c.ceiling
+                         << ", expected " << expected);
+    CHECK(c.r == Approx(expected).margin(0.04));
+    CHECK(c.gain == Approx(expected).margin(0.04));
+    CHECK(c.ceiling == Approx(expected).margin(0.04));
+    CHECK(eval::series_noise(driver) == Approx(sigma).epsilon(0.08));
+  }
+  CHECK(eval::series_noise({1.0}) == 0);
 }
 
 TEST_CASE("eval metrics: flicker sees alternating detail, not a steady drift", "[eval]") {
