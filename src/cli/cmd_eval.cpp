@@ -33,6 +33,7 @@
 #include "eval/observe.hpp"
 #include "eval/plot.hpp"
 #include "eval/requirements.hpp"
+#include "face/lip_mask.hpp"
 #include "io/media/video_reader.hpp"
 #include "io/model_file.hpp"
 
@@ -75,13 +76,8 @@ struct Setup {
 // The mouth on the grid: the outer-lip polygon of a face's 68 grid landmarks, grown by a
 // fifth of the mouth's width (the lips and what is between and around them).
 cv::Mat1b mouth_region(const std::vector<cv::Point2f>& grid68, cv::Size size) {
-  std::vector<cv::Point> lips;
-  for (int i = 48; i <= 59; ++i) lips.emplace_back(cvRound(grid68[i].x), cvRound(grid68[i].y));
-  cv::Mat1b m(size, 0);
-  cv::fillPoly(m, std::vector<std::vector<cv::Point>>{lips}, 255);
-  const int grow = std::max(1, cvRound(0.2 * cv::norm(grid68[54] - grid68[48])));
-  cv::dilate(m, m, cv::getStructuringElement(cv::MORPH_ELLIPSE, {2 * grow + 1, 2 * grow + 1}));
-  return m;
+  return outer_lip_mask(grid68, size,
+                        std::max(1, cvRound(0.2 * cv::norm(grid68[54] - grid68[48]))));
 }
 
 PersonaModel load_model(const std::filesystem::path& path, const CanonicalGrid& grid) {

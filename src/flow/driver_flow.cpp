@@ -10,6 +10,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "face/landmarks.hpp"
+#include "face/lip_mask.hpp"
 #include "geometry/bilinear.hpp"
 #include "geometry/warp.hpp"
 #include "math/simd_dispatch.hpp"
@@ -343,16 +344,8 @@ DriverFlow::DriverFlow(const PersonaModel& driver, const DriverFlowParams& param
     // Lips that part uncover what the mean expression does not show (the mouth's interior):
     // brightness constancy fails there, and a smooth flow from lips that meet in the mean to
     // lips apart in the frame pulls them back together. Their motion is the fiducials' alone.
-    std::vector<cv::Point> lips;
-    for (int i = 48; i <= 59; ++i)
-      lips.emplace_back(cvRound(driver.mean_fiducials[i].x), cvRound(driver.mean_fiducials[i].y));
-    cv::Mat1b mouth(weight_.size(), uchar(0));
-    cv::fillConvexPoly(mouth, lips, 255);
-    const int grow = cvRound(params.mouth_margin_px);
-    if (grow > 0)
-      cv::dilate(mouth, mouth,
-                 cv::getStructuringElement(cv::MORPH_ELLIPSE, {2 * grow + 1, 2 * grow + 1}));
-    weight_.setTo(0, mouth);
+    weight_.setTo(
+        0, outer_lip_mask(driver.mean_fiducials, weight_.size(), cvRound(params.mouth_margin_px)));
   }
   cv::GaussianBlur(weight_, weight_, cv::Size(0, 0), 3.0);
 }
