@@ -110,7 +110,11 @@ void push_stability(eval::StabilityStream& s, const cv::Mat3b& frame,
                                o->frontal.visible)
                       : s.push(gray, {}, {}, {});
   (records.back().*side).motion = step.motion;
-  if (records.size() >= 2) (records[records.size() - 2].*side).flicker = step.previous_flicker;
+  (records.back().*side).contrast = step.contrast;
+  if (records.size() >= 2) {
+    (records[records.size() - 2].*side).flicker = step.previous_flicker;
+    (records[records.size() - 2].*side).detail = step.previous_detail;
+  }
 }
 
 void read_stats(const std::string& path, eval::RunCounts& counts, json& stats) {

@@ -43,16 +43,20 @@ StabilityStream::StabilityStream(const cv::Mat1b& face_mask, double detail_sigma
 StabilityStream::Step StabilityStream::push(const cv::Mat1b& gray, const cv::Mat1b& region,
                                             const cv::Mat3b& texture, const cv::Mat1b& visible) {
   Step s;
-  if (!region.empty() && !prev_region_.empty() && prev_gray_.size() == gray.size())
+  if (!region.empty() && !prev_region_.empty() && prev_gray_.size() == gray.size()) {
     s.motion = mean_abs_change(prev_gray_, gray, region | prev_region_);
+    s.contrast = mean_gradient(gray, region | prev_region_);
+  }
   prev_gray_ = gray.clone();
   prev_region_ = region.empty() ? cv::Mat1b() : region.clone();
 
   cv::Mat1f d;
   if (!texture.empty()) d = detail(texture, sigma_);
-  if (!d.empty() && !detail_[0].empty() && !detail_[1].empty())
-    s.previous_flicker =
-        flicker(detail_[0], detail_[1], d, face_mask_ & visible_[0] & visible_[1] & visible);
+  if (!d.empty() && !detail_[0].empty() && !detail_[1].empty()) {
+    const cv::Mat1b where = face_mask_ & visible_[0] & visible_[1] & visible;
+    s.previous_flicker = flicker(detail_[0], detail_[1], d, where);
+    s.previous_detail = rms(detail_[1], where);
+  }
   detail_ = {detail_[1], d};
   visible_ = {visible_[1], texture.empty() ? cv::Mat1b() : visible.clone()};
   return s;
@@ -140,12 +144,17 @@ nlohmann::json make_report(const std::vector<FrameRecord>& frames, const RunCoun
 
   const auto [motion_o, motion_d] = paired_means(frames, &FaceFrame::motion);
   const auto [flicker_o, flicker_d] = paired_means(frames, &FaceFrame::flicker);
-  r["stability"] = {{"ratio", figure(ratio(motion_o, motion_d))},
-                    {"flicker", figure(ratio(flicker_o, flicker_d))},
-                    {"output_motion", figure(motion_o)},
-                    {"driver_motion", figure(motion_d)},
-                    {"output_flicker", figure(flicker_o)},
-                    {"driver_flicker", figure(flicker_d)}};
+  const auto [contrast_o, contrast_d] = paired_means(frames, &FaceFrame::contrast);
+  const auto [detail_o, detail_d] = paired_means(frames, &FaceFrame::detail);
+  r["stability"] = {
+      {"ratio", figure(ratio(motion_o, motion_d))},
+      {"flicker", figure(ratio(flicker_o, flicker_d))},
+      {"ratio_per_contrast", figure(ratio(motion_o / contrast_o, motion_d / contrast_d))},
+      {"flicker_per_detail", figure(ratio(flicker_o / detail_o, flicker_d / detail_d))},
+      {"output_motion", figure(motion_o)},
+      {"driver_motion", figure(motion_d)},
+      {"output_flicker", figure(flicker_o)},
+      {"driver_flicker", figure(flicker_d)}};
 
   // PSNR of the mean squared error over all frames, so one perfect frame (infinite PSNR)
   // does not swallow the average.
@@ -243,6 +252,8 @@ std::string report_table(const nlohmann::json& r) {
   out += "stability\n";
   row("motion ratio (output / driver)", "stability.ratio", "");
   row("flicker ratio (output / driver)", "stability.flicker", "");
+  row("motion ratio per contrast", "stability.ratio_per_contrast", "");
+  row("flicker ratio per detail", "stability.flicker_per_detail", "");
   out += "self-reenactment\n";
   row("PSNR in the face", "self_reenactment.psnr", "dB");
   row("SSIM in the face", "self_reenactment.ssim", "");

@@ -25,8 +25,10 @@ struct FaceFrame {
   bool found = false;
   std::vector<cv::Point2f> grid_landmarks;  ///< 68 on the canonical grid
   Pose pose;
-  double motion = kNotMeasured;   ///< mean abs change from the previous frame, face region
-  double flicker = kNotMeasured;  ///< temporal high-pass of the face detail at this frame
+  double motion = kNotMeasured;    ///< mean abs change from the previous frame, face region
+  double flicker = kNotMeasured;   ///< temporal high-pass of the face detail at this frame
+  double contrast = kNotMeasured;  ///< mean gradient magnitude where `motion` was measured
+  double detail = kNotMeasured;    ///< RMS of the face detail where `flicker` was measured
 };
 
 struct FrameRecord {
@@ -47,6 +49,7 @@ class StabilityStream {
   /// the flicker of the frame before it (which needed this one).
   struct Step {
     double motion = kNotMeasured, previous_flicker = kNotMeasured;
+    double contrast = kNotMeasured, previous_detail = kNotMeasured;  ///< what they scale with
   };
   Step push(const cv::Mat1b& gray, const cv::Mat1b& region, const cv::Mat3b& texture,
             const cv::Mat1b& visible);

@@ -130,6 +130,25 @@ double mean_abs_change(const cv::Mat1b& a, const cv::Mat1b& b, const cv::Mat1b& 
   return cv::mean(d, mask)[0];
 }
 
+double mean_gradient(const cv::Mat1b& gray, const cv::Mat1b& mask) {
+  const cv::Rect box = cv::boundingRect(mask);
+  if (box.empty() || cv::countNonZero(mask(box)) == 0) return kNaN;
+  // The box and a pixel round it, so the Sobel taps at its edge read the frame.
+  const cv::Rect grown = (box - cv::Point(1, 1) + cv::Size(2, 2)) & cv::Rect({}, gray.size());
+  cv::Mat1f gx, gy, magnitude;
+  cv::Sobel(gray(grown), gx, CV_32F, 1, 0, 3, 1.0 / 8);
+  cv::Sobel(gray(grown), gy, CV_32F, 0, 1, 3, 1.0 / 8);
+  cv::magnitude(gx, gy, magnitude);
+  const cv::Rect inner = box - grown.tl();
+  return cv::mean(magnitude(inner), mask(box))[0];
+}
+
+double rms(const cv::Mat1f& image, const cv::Mat1b& mask) {
+  const int n = cv::countNonZero(mask);
+  if (n == 0) return kNaN;
+  return cv::norm(image, cv::NORM_L2, mask) / std::sqrt(double(n));
+}
+
 cv::Mat1f detail(const cv::Mat3b& texture, double sigma) {
   cv::Mat1b gray;
   cv::cvtColor(texture, gray, cv::COLOR_BGR2GRAY);

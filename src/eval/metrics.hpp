@@ -66,6 +66,12 @@ double mean(const std::vector<double>& values);
 /// Mean absolute gray change between two frames inside `mask` (0-255 levels); NaN when
 /// the mask is empty.
 double mean_abs_change(const cv::Mat1b& a, const cv::Mat1b& b, const cv::Mat1b& mask);
+/// Mean gradient magnitude of a frame inside `mask` (3x3 Sobel, gray levels per pixel): its
+/// contrast, which a given motion turns into proportionate gray change. NaN when the mask is
+/// empty.
+double mean_gradient(const cv::Mat1b& gray, const cv::Mat1b& mask);
+/// Root mean square of an image inside `mask`; NaN when the mask is empty.
+double rms(const cv::Mat1f& image, const cv::Mat1b& mask);
 
 /// Fine detail of a canonical face texture: gray minus its Gaussian blur (sigma px), so
 /// flicker measures the details the texture synthesis adds, not lighting or motion.

@@ -7,6 +7,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "eval/baseline.hpp"
+#include "eval/evaluation.hpp"
 #include "eval/identity.hpp"
 #include "eval/metrics.hpp"
 #include "eval/plot.hpp"
@@ -71,6 +72,48 @@ TEST_CASE("eval metrics: the correlation a perfect output can reach through the 
     CHECK(eval::series_noise(driver) == Approx(sigma).epsilon(0.08));
   }
   CHECK(eval::series_noise({1.0}) == 0);
+}
+
+TEST_CASE("eval metrics: the same motion of a face twice as contrasted is as stable per contrast",
+          "[eval]") {
+  // A textured face region moving 1 px a frame, in two videos alike but for the texture's
+  // contrast (x2): twice the gray change, twice the gradient, and per contrast the same.
+  cv::Mat1f base(120, 160);
+  cv::randu(base, -1, 1);
+  cv::GaussianBlur(base, base, cv::Size(0, 0), 2.0);
+  const cv::Mat1b region = [] {
+    cv::Mat1b m(120, 100, uchar(0));
+    m(cv::Rect(30, 30, 40, 60)).setTo(255);
+    return m;
+  }();
+  const cv::Mat1b none;
+  const auto motion = [&](double contrast) {
+    eval::StabilityStream stream(cv::Mat1b(10, 10, uchar(255)), 2.0);
+    double m = 0, c = 0;
+    int n = 0;
+    for (int t = 0; t < 10; ++t) {
+      cv::Mat1b frame;
+      cv::Mat1f(base(cv::Rect(t, 0, 100, 120)) * 40 * contrast + 128).convertTo(frame, CV_8U);
+      const auto step = stream.push(frame, region, {}, none);
+      if (t > 0) m += step.motion, c += step.contrast, ++n;
+    }
+    return std::pair{m / n, c / n};
+  };
+  const auto [m1, c1] = motion(1);
+  const auto [m2, c2] = motion(2);
+  INFO("motion " << m1 << " and " << m2 << " gray levels, contrast " << c1 << " and " << c2);
+  CHECK(m2 / m1 == Approx(2).epsilon(0.05));
+  CHECK(c2 / c1 == Approx(2).epsilon(0.05));
+  CHECK((m2 / c2) / (m1 / c1) == Approx(1).epsilon(0.05));
+  // The gradient of a ramp rising 3 gray levels a pixel is 3.
+  cv::Mat1b ramp(20, 40);
+  for (int y = 0; y < 20; ++y)
+    for (int x = 0; x < 40; ++x) ramp(y, x) = static_cast<uchar>(3 * x + 10);
+  cv::Mat1b inside(20, 40, uchar(0));
+  inside(cv::Rect(5, 5, 30, 10)).setTo(255);
+  CHECK(eval::mean_gradient(ramp, inside) == Approx(3).epsilon(1e-6));
+  CHECK(std::isnan(eval::mean_gradient(ramp, cv::Mat1b(20, 40, uchar(0)))));
+  CHECK(eval::rms(cv::Mat1f(4, 4, 2.f), cv::Mat1b(4, 4, uchar(255))) == Approx(2));
 }
 
 TEST_CASE("eval metrics: flicker sees alternating detail, not a steady drift", "[eval]") {
