@@ -44,8 +44,9 @@ StabilityStream::Step StabilityStream::push(const cv::Mat1b& gray, const cv::Mat
                                             const cv::Mat3b& texture, const cv::Mat1b& visible) {
   Step s;
   if (!region.empty() && !prev_region_.empty() && prev_gray_.size() == gray.size()) {
-    s.motion = mean_abs_change(prev_gray_, gray, region | prev_region_);
-    s.contrast = mean_gradient(gray, region | prev_region_);
+    const cv::Mat1b both = region | prev_region_;
+    s.motion = mean_abs_change(prev_gray_, gray, both);
+    s.contrast = mean_gradient(gray, both);
   }
   prev_gray_ = gray.clone();
   prev_region_ = region.empty() ? cv::Mat1b() : region.clone();

@@ -10,6 +10,7 @@
 #include "math/simd_dispatch.hpp"
 #include "math/tps.hpp"
 #include "synthetic_face.hpp"
+#include "tests/support/maps.hpp"
 #include "transfer/correspondence.hpp"
 
 using namespace persona;
@@ -70,11 +71,15 @@ cv::Mat2f smooth_warp(cv::Size size, cv::Point2f centre, cv::Vec2f amplitude, fl
   return d;
 }
 
-/// The Jacobian determinant of a map of absolute positions at a pixel (central differences).
-double jacobian_determinant(const cv::Mat2f& map, int x, int y) {
-  const cv::Vec2f du = (map(y, x + 1) - map(y, x - 1)) / 2,
-                  dv = (map(y + 1, x) - map(y - 1, x)) / 2;
-  return double(du[0]) * dv[1] - double(du[1]) * dv[0];
+/// Where an image warped by g (image(y) = source(y + g(y))) shows the source's point F: y
+/// with y + g(y) = F, by fixed-point iteration.
+cv::Point2f shown_at(cv::Point2f F, const cv::Mat2f& g) {
+  cv::Point2f y = F;
+  for (int it = 0; it < 20; ++it) {
+    const cv::Vec2f gy = g(cv::Point(cvRound(y.x), cvRound(y.y)));
+    y = F - cv::Point2f(gy[0], gy[1]);
+  }
+  return y;
 }
 
 }  // namespace
@@ -100,14 +105,8 @@ TEST_CASE("driver flow: a frontalized face warped by a known smooth field is rec
   // frame shows them (y with y + g(y) = F, by fixed-point iteration).
   std::vector<cv::Point2f> mean, now;
   for (int i : kFiducialIndices) {
-    const cv::Point2f F = S.T.frontal.landmarks[i];
-    cv::Point2f y = F;
-    for (int it = 0; it < 20; ++it) {
-      const cv::Vec2f gy = g(cv::Point(cvRound(y.x), cvRound(y.y)));
-      y = F - cv::Point2f(gy[0], gy[1]);
-    }
-    mean.push_back(F);
-    now.push_back(y);
+    mean.push_back(S.T.frontal.landmarks[i]);
+    now.push_back(shown_at(S.T.frontal.landmarks[i], g));
   }
   const cv::Mat2f init = displacement_from_map(ThinPlateSpline(mean, now, 10.0).map(size));
   const cv::Mat2f w = flow.flow(frontal, visible, init);
@@ -162,13 +161,8 @@ TEST_CASE("driver flow: lips that part move with their fiducials, not back toget
   // The fiducials where the frame shows them: the lips' 3 px up or down.
   std::vector<cv::Point2f> mean, now;
   for (int i : kFiducialIndices) {
-    cv::Point2f y = F[i];
-    for (int it = 0; it < 20; ++it) {
-      const cv::Vec2f gy = g(cv::Point(cvRound(y.x), cvRound(y.y)));
-      y = F[i] - cv::Point2f(gy[0], gy[1]);
-    }
     mean.push_back(F[i]);
-    now.push_back(y);
+    now.push_back(shown_at(F[i], g));
   }
   const cv::Mat2f init = displacement_from_map(ThinPlateSpline(mean, now, 10.0).map(size));
   // The opening the flow gives the inner lips, against the fiducials' TPS's.
@@ -318,14 +312,8 @@ TEST_CASE("correspondence: a puppet that is the driver with a wider mouth, under
   };
   driver.average_dense = to_bgr(d_avg);
   puppet.average_dense = to_bgr(p_avg);
-  // The puppet's model has its fiducials where its average shows them (x' + g(x') = x).
-  for (cv::Point2f& p : puppet.mean_fiducials) {
-    const cv::Point2f x = p;
-    for (int it = 0; it < 20; ++it) {
-      const cv::Vec2f gp = g(cv::Point(cvRound(p.x), cvRound(p.y)));
-      p = x - cv::Point2f(gp[0], gp[1]);
-    }
-  }
+  // The puppet's model has its fiducials where its average shows them.
+  for (cv::Point2f& p : puppet.mean_fiducials) p = shown_at(p, g);
 
   const GridCorrespondence c =
       grid_correspondence(driver, puppet, CorrespondenceParams::from_config(S.T.config));
@@ -355,7 +343,7 @@ TEST_CASE("correspondence: a puppet that is the driver with a wider mouth, under
     for (int y = 1; y + 1 < size.height; ++y)
       for (int x = 1; x + 1 < size.width; ++x) {
         if (!inner(y, x)) continue;
-        const double det = jacobian_determinant(*map, x, y);
+        const double det = test::jacobian_determinant(*map, x, y);
         lo = std::min(lo, det), hi = std::max(hi, det);
       }
     INFO("Jacobian determinant " << lo << " to " << hi);

@@ -18,6 +18,7 @@
 #include "geometry/rigid_align.hpp"
 #include "io/media/video_reader.hpp"
 #include "io/model_file.hpp"
+#include "tests/support/maps.hpp"
 
 using namespace persona;
 
@@ -141,9 +142,7 @@ TEST_CASE("correspondence: the AOC and Obama models match without folds, feature
     for (int y = 1; y + 1 < map.rows; ++y)
       for (int x = 1; x + 1 < map.cols; ++x) {
         if (!inner(y, x)) continue;
-        const cv::Vec2f du = (map(y, x + 1) - map(y, x - 1)) / 2,
-                        dv = (map(y + 1, x) - map(y - 1, x)) / 2;
-        const double det = double(du[0]) * dv[1] - double(du[1]) * dv[0];
+        const double det = test::jacobian_determinant(map, x, y);
         ++n, folded += det <= 0, squeezed += det < 0.25;
       }
     // The fiducials land on the other face's (eyes on eyes, mouth on mouth).
