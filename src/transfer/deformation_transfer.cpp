@@ -200,7 +200,7 @@ void DeformationTransfer::magnitudes(const cv::Mat3f& delta, int begin, int end)
     const int i = pixels_[k];
     const cv::Point2f start(driver_pos_[0][k], driver_pos_[1][k]);
     const Float3 d = bilinear_packed(D, bilinear_tap(delta.size(), delta.cols, start));
-    const float len = std::sqrt(dot3(d.v, d.v));
+    const float len = std::sqrt(d.v[0] * d.v[0] + d.v[1] * d.v[1]);  // along the face
     if (len < 1e-6f) {
       raw[i] = 0;
       for (auto& plane : direction_) plane[k] = 0;
@@ -229,12 +229,12 @@ void DeformationTransfer::magnitudes(const cv::Mat3f& delta, int begin, int end)
     // What is left of q off the driver's surface goes along in the puppet's local frame.
     rotate_between(at.driver_normal, at.puppet_normal, offset);
     const float inv = 1 / len;
-    const cv::Vec3f dir(d.v[0] * inv, d.v[1] * inv, d.v[2] * inv);
-    for (int c = 0; c < 3; ++c) direction_[c][k] = dir[c];
-    // In grid pixels, the units of the paper's mesh and of its ROF parameters.
+    const float dir[2] = {d.v[0] * inv, d.v[1] * inv};
+    direction_[0][k] = dir[0], direction_[1][k] = dir[1];
+    // Along the face only, in grid pixels (the units of the paper's mesh and of its ROF
+    // parameters).
     raw[i] = (dir[0] * (at.puppet_point[0] + offset[0] - base_[0][k]) +
-              dir[1] * (at.puppet_point[1] + offset[1] - base_[1][k]) +
-              dir[2] * (at.puppet_point[2] + offset[2] - base_[2][k])) *
+              dir[1] * (at.puppet_point[1] + offset[1] - base_[1][k])) *
              to_px;
   }
 }
@@ -383,7 +383,7 @@ PERSONA_AVX2 void DeformationTransfer::magnitudes_avx2(const cv::Mat3f& delta, i
     const Taps8 tb = taps8(dsize, W, bu, bv);
     __m256 d[3];
     bilinear8(D, W, tb, d);
-    const __m256 len2 = dot8(d, d);
+    const __m256 len2 = _mm256_fmadd_ps(d[0], d[0], _mm256_mul_ps(d[1], d[1]));  // along the face
     const __m256 valid = _mm256_cmp_ps(len2, _mm256_set1_ps(1e-12f), _CMP_GE_OQ);
     const __m256 len = _mm256_sqrt_ps(_mm256_max_ps(len2, _mm256_set1_ps(1e-12f)));
     __m256 q[3];
@@ -455,15 +455,16 @@ PERSONA_AVX2 void DeformationTransfer::magnitudes_avx2(const cv::Mat3f& delta, i
     for (int c = 0; c < 3; ++c)
       off3[c] = _mm256_blendv_ps(off3[c], _mm256_add_ps(off3[c], _mm256_fmadd_ps(kkv[c], s, kv[c])),
                                  turn);
-    // f = D^ . (target - M_P(F(B(x')))), in grid pixels.
+    // f = D^ . (target - M_P(F(B(x')))) along the face, in grid pixels.
     const __m256i pix = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(pixels_.data() + k));
     const __m256 inv_len = _mm256_div_ps(one, len);
-    __m256 dir[3], rel[3];
-    for (int c = 0; c < 3; ++c) {
+    __m256 dir[2], rel[2];
+    for (int c = 0; c < 2; ++c) {
       dir[c] = _mm256_mul_ps(d[c], inv_len);
       rel[c] = _mm256_sub_ps(_mm256_add_ps(foot[c], off3[c]), _mm256_loadu_ps(base_[c].data() + k));
     }
-    const __m256 f = _mm256_mul_ps(dot8(dir, rel), to_px);
+    const __m256 f =
+        _mm256_mul_ps(_mm256_fmadd_ps(dir[0], rel[0], _mm256_mul_ps(dir[1], rel[1])), to_px);
     // The tracks as vectors (a lane without motion is marked untracked: the rest of its
     // track is never read).
     _mm256_storeu_si256(reinterpret_cast<__m256i*>(tr.tracked.data() + k),
@@ -474,7 +475,7 @@ PERSONA_AVX2 void DeformationTransfer::magnitudes_avx2(const cv::Mat3f& delta, i
     for (int c = 0; c < 6; ++c) _mm256_storeu_ps(tr.step[c].data() + k, step[c]);
     // The direction is stored by mask pixel (vector stores), f by grid pixel, a lane at a time
     // (AVX2 has no scatter); zero where D is.
-    for (int c = 0; c < 3; ++c)
+    for (int c = 0; c < 2; ++c)
       _mm256_storeu_ps(direction_[c].data() + k, _mm256_and_ps(valid, dir[c]));
     alignas(32) float fs[8];
     alignas(32) int ix[8];
@@ -510,9 +511,13 @@ const cv::Mat3f& DeformationTransfer::process(const cv::Mat3f& delta) {
   const cv::Mat1f& f = rof_huber(raw_, puppet_.mask, params_.rof, rof_);
   const float* fs = f[0];
   cv::Vec3f* out = displacement_[0];
+  // D^ f* along the face (model +y is grid -v), lifted onto the puppet's mean surface as the
+  // driver's flow was lifted onto the driver's.
+  const int W = displacement_.cols;
   for (size_t k = 0; k < pixels_.size(); ++k) {
-    const int i = pixels_[k];
-    out[i] = cv::Vec3f(direction_[0][k], direction_[1][k], direction_[2][k]) * (fs[i] / to_px);
+    const int i = pixels_[k], u = i % W, v = i / W;
+    const cv::Point2f to(u + direction_[0][k] * fs[i], v - direction_[1][k] * fs[i]);
+    out[i] = bilinear(puppet_.points, to) - puppet_.points(v, u);
   }
   raw_ /= to_px;
   return displacement_;

@@ -6,14 +6,22 @@
 // For each puppet vertex x' (driver position x = B(x')): q = M_D(x) + D(x) is located on the
 // driver's mesh as its foot point (s, t) plus the offset r = q - M_D(s, t); the puppet's
 // counterpart of q is M_P(F(s, t)) + R r, R turning the driver's normal at (s, t) into the
-// puppet's at F(s, t); D' = that - M_P(F(x)), f = D^ . D' with D^ = D / |D|, denoised by ROF
-// (Huber, TV) to f*; the mesh is M_P + D^ f*. Both ends of D' go through the same flow F, as
-// the paper's pair (M_P(u', v'), M_P(s', t')) with (u', v') = F(u, v): F and B are separate
-// flows, F(B(x')) != x', and a base point of M_P(x') would move a still driver's puppet by
-// that round trip's error. The paper takes the nearest driver *vertex* to
-// q; the continuous foot point and the carried offset make the transfer exact for sub-pixel
-// and out-of-surface motion (driver = puppet gives back D itself) while keeping the paper's
-// magnitude adjustment for motion along the face.
+// puppet's at F(s, t); D' = that - M_P(F(x)), f = D^ . D', denoised by ROF (Huber, TV) to f*;
+// the mesh is M_P + D^ f*. Both ends of D' go through the same flow F, as the paper's pair
+// (M_P(u', v'), M_P(s', t')) with (u', v') = F(u, v): F and B are separate flows,
+// F(B(x')) != x', and a base point of M_P(x') would move a still driver's puppet by that
+// round trip's error. The paper takes the nearest driver *vertex* to q; the continuous foot
+// point makes the transfer exact for sub-pixel motion (driver = puppet gives back D itself).
+//
+// One departure from the paper: D^ and f are measured along the face (D^ = D_xy / |D_xy|,
+// f = D^ . D'_xy), and the puppet's vertex moves by D^ f* along the face onto its own mean
+// surface. The driver's D is its 2-D flow lifted onto its mean surface, so its depth is only
+// that surface's slope; the paper's 3-D projection onto a direction with the driver's slope
+// took up to cos^2 of the angle between the two mean shapes' slopes off every motion (around
+// the eyes and mouth, where they differ most, a third of a blink: the upper lids of four
+// development drivers moved 0.55-0.69 of their motion onto the Obama model, their eyes' size
+// ratios 0.69-1.06), and D^ f* carried the driver's slopes into the puppet's mesh as creases
+// beside the nose and along the face's edge.
 #pragma once
 
 #include <vector>
@@ -70,7 +78,8 @@ class DeformationTransfer {
                       TransferParams params);
 
   /// delta: the driver's translation field D on the driver grid (cm). Returns the puppet's
-  /// displacement D^ f* on the puppet grid (cm); keeps the ROF state for the next frame.
+  /// displacement (D^ f* along the face, onto its mean surface) on the puppet grid (cm);
+  /// keeps the ROF state for the next frame.
   const cv::Mat3f& process(const cv::Mat3f& delta);
   /// Forgets the previous frames: the next one starts its foot searches and ROF solve cold.
   void reset();
@@ -116,7 +125,7 @@ class DeformationTransfer {
   bool simd_ = simd_available();
   RofState rof_;
   cv::Mat1f raw_;
-  std::vector<float> direction_[3];  // D^ per mask pixel k, planar
+  std::vector<float> direction_[2];  // D^ along the face per mask pixel k, planar
   cv::Mat3f displacement_;
 };
 

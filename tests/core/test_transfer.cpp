@@ -4,6 +4,7 @@
 
 #include <opencv2/imgproc.hpp>
 
+#include "flow/driver_flow.hpp"
 #include "synthetic_face.hpp"
 #include "transfer/deformation_transfer.hpp"
 #include "transfer/roughness.hpp"
@@ -83,6 +84,35 @@ TEST_CASE("transfer: the paper's blink closes a 1.5x taller eye by 1.5x the moti
   CHECK(cv::norm(out.row(10)) < 1e-3);
 }
 
+TEST_CASE("transfer: a driver whose eye is sloped closes a flat puppet's eye all the way",
+          "[transfer]") {
+  // The blink's pair again, but the driver's face slopes: depth rises 0.5 cm per cm down the
+  // face (27 degrees), and its lid's motion is its 1 cm down the face lifted onto that slope,
+  // as driver_flow lifts its flow. The paper's 3-D direction and projection would take
+  // cos^2 27 = 0.8 of it; along the face the puppet's lid still travels its own 1.5 cm.
+  const CanonicalGrid dg = flat_grid(60, 60), pg = flat_grid(60, 100);
+  cv::Mat1f slope(60, 60);
+  for (int v = 0; v < 60; ++v) slope.row(v).setTo(0.5f * (v - 30) / dg.px_per_cm);
+  const GridSurface driver = grid_surface(slope, cv::Mat1b(60, 60, 255), dg);
+  const GridSurface puppet = grid_surface(cv::Mat1f::zeros(100, 60), cv::Mat1b(100, 60, 255), pg);
+  cv::Mat3f delta = cv::Mat3f::zeros(60, 60);
+  delta(cv::Rect(15, 23, 31, 5)).setTo(cv::Vec3f(0, -1, 0.5f));
+  TransferParams params;
+  params.px_per_cm = pg.px_per_cm;
+  params.rof.iterations = 300;
+  DeformationTransfer transfer(driver, puppet, stretch(0), params);
+  const cv::Mat3f out = transfer.process(delta);
+  const auto lid_vertices = upper_lid(stretch(0));
+  CHECK(lid_vertices.size() > 60);
+  for (const cv::Point& p : lid_vertices) {
+    INFO("puppet vertex " << p);
+    CHECK(transfer.raw_magnitude()(p) == Approx(1.5).epsilon(1e-3));
+    CHECK(out(p)[1] == Approx(-1.5).epsilon(0.05));
+    // On the puppet's own (flat) surface, not the driver's slope.
+    CHECK(std::abs(out(p)[2]) < 1e-4);
+  }
+}
+
 TEST_CASE("transfer: F(B(x')) != x': no motion moves nothing, a motion keeps its magnitude",
           "[transfer]") {
   const CanonicalGrid dg = flat_grid(60, 60), pg = flat_grid(60, 100);
@@ -121,46 +151,58 @@ TEST_CASE("transfer: driver = puppet gives back the driver's deformation", "[tra
   test::TemplateFixture T;
   const GridSurface face = grid_surface(T.shape.depth, T.shape.mask, T.grid);
   const cv::Size size = T.grid.size();
-  // A smooth deformation with tangential and normal parts: the mouth region moves down
-  // and out, by up to 0.25 cm.
-  cv::Mat3f delta(size);
+  // The driver's deformation as driver_flow makes it, a grid flow lifted onto the mean
+  // surface: the mouth region moves down and out, by up to 3.2 grid px (0.27 cm).
+  cv::Mat2f w(size);
   const cv::Point2f mouth = T.frontal.landmarks[62];
   for (int v = 0; v < size.height; ++v)
     for (int u = 0; u < size.width; ++u) {
       const float r2 = (u - mouth.x) * (u - mouth.x) + (v - mouth.y) * (v - mouth.y);
-      const float a = std::exp(-r2 / (2 * 18.f * 18.f));
-      delta(v, u) = a * (cv::Vec3f(0.05f, -0.2f, 0) + 0.1f * face.normals(v, u));
+      w(v, u) = std::exp(-r2 / (2 * 18.f * 18.f)) * cv::Vec2f(0.8f, 3.1f);
     }
-  const TransferParams params = TransferParams::from_config(T.config, T.grid);
+  const cv::Mat3f delta = lift_flow(w, T.shape.depth, T.grid);
+  TransferParams params = TransferParams::from_config(T.config, T.grid);
   CHECK(params.rof.weight == 1.0);
   CHECK(params.rof.epsilon == 0.05);
-  DeformationTransfer transfer(face, face, GridCorrespondence::identity(size), params);
-  const cv::Mat3f out = transfer.process(delta);
-
-  // Before denoising the magnitudes are exactly |D|; after it, the mesh is the driver's
-  // deformation with |D| denoised in the same way: the transfer itself adds nothing.
-  cv::Mat1f len(size);
-  for (int v = 0; v < size.height; ++v)
-    for (int u = 0; u < size.width; ++u) len(v, u) = static_cast<float>(cv::norm(delta(v, u)));
   cv::Mat1b inner;
   cv::erode(T.shape.mask, inner, cv::Mat(), cv::Point(-1, -1), 4);
-  cv::Mat1f raw_err;
-  cv::absdiff(transfer.raw_magnitude(), len, raw_err);
-  double worst;
-  cv::minMaxLoc(raw_err, nullptr, &worst, nullptr, nullptr, inner);
-  CHECK(worst < 2e-3);  // cm, of up to 0.25
 
+  // Before denoising the magnitudes are exactly the flow's length (cm); without denoising the
+  // puppet's deformation is the driver's itself, depth and all.
+  cv::Mat1f len(size);
+  for (int v = 0; v < size.height; ++v)
+    for (int u = 0; u < size.width; ++u)
+      len(v, u) = static_cast<float>(cv::norm(w(v, u)) / T.grid.px_per_cm);
+  TransferParams raw_params = params;
+  raw_params.rof.weight = 0;
+  DeformationTransfer raw(face, face, GridCorrespondence::identity(size), raw_params);
+  const cv::Mat3f same = raw.process(delta).clone();
+  cv::Mat1f raw_err;
+  cv::absdiff(raw.raw_magnitude(), len, raw_err);
+  double worst, worst_d = 0;
+  cv::minMaxLoc(raw_err, nullptr, &worst, nullptr, nullptr, inner);
+  CHECK(worst < 2e-3);  // cm, of up to 0.27
+  for (int v = 0; v < size.height; ++v)
+    for (int u = 0; u < size.width; ++u)
+      if (inner(v, u)) worst_d = std::max(worst_d, cv::norm(same(v, u) - delta(v, u)));
+  CHECK(worst_d < 2e-3);
+
+  // Denoised, it is the flow with its length denoised in the same way, lifted the same way:
+  // the transfer itself adds nothing.
+  DeformationTransfer transfer(face, face, GridCorrespondence::identity(size), params);
+  const cv::Mat3f out = transfer.process(delta);
   RofState s;
-  RofParams rp = params.rof;
   const cv::Mat1f denoised =
-      rof_huber(cv::Mat1f(len * T.grid.px_per_cm), T.shape.mask, rp, s) / T.grid.px_per_cm;
+      rof_huber(cv::Mat1f(len * T.grid.px_per_cm), T.shape.mask, params.rof, s);
+  cv::Mat2f w_denoised(size, cv::Vec2f(0, 0));
+  for (int v = 0; v < size.height; ++v)
+    for (int u = 0; u < size.width; ++u)
+      if (cv::norm(w(v, u)) > 1e-6) w_denoised(v, u) = w(v, u) / cv::norm(w(v, u)) * denoised(v, u);
+  const cv::Mat3f expect = lift_flow(w_denoised, T.shape.depth, T.grid);
   double max_err = 0;
   for (int v = 0; v < size.height; ++v)
     for (int u = 0; u < size.width; ++u)
-      if (inner(v, u) && len(v, u) > 1e-6f) {
-        const cv::Vec3f expect = delta(v, u) / len(v, u) * denoised(v, u);
-        max_err = std::max(max_err, cv::norm(out(v, u) - expect));
-      }
+      if (inner(v, u)) max_err = std::max(max_err, cv::norm(out(v, u) - expect(v, u)));
   CHECK(max_err < 3e-3);
 }
 
