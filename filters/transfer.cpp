@@ -12,8 +12,8 @@ TransferStage::TransferStage(const PersonaModel& driver, const PersonaModel& pup
     : transfer_(grid_surface(driver.mean_depth, driver.mask, driver.grid),
                 grid_surface(puppet.mean_depth, puppet.mask, puppet.grid),
                 grid_correspondence(driver, puppet, correspondence), params),
-      driver_mask_(driver.mask),
-      puppet_mask_(puppet.mask) {}
+      driver_(driver),
+      puppet_(puppet) {}
 
 void TransferStage::process(FrameRecord& frame) {
   if (frame.driver_delta.empty()) {
@@ -24,10 +24,12 @@ void TransferStage::process(FrameRecord& frame) {
   if (frame.new_track) transfer_.reset();  // its foot searches and ROF warm-start per track
   frame.puppet_displacement = transfer_.process(frame.driver_delta).clone();
   // A still driver has no roughness to compare with.
-  const double driver = laplacian_energy(frame.driver_delta, driver_mask_);
-  frame.roughness = driver > 1e-12
-                        ? laplacian_energy(frame.puppet_displacement, puppet_mask_) / driver
-                        : std::numeric_limits<double>::quiet_NaN();
+  const double driver =
+      shape_roughness(frame.driver_delta, driver_.mean_depth, driver_.grid, driver_.mask);
+  frame.roughness = driver > 1e-12 ? shape_roughness(frame.puppet_displacement, puppet_.mean_depth,
+                                                     puppet_.grid, puppet_.mask) /
+                                         driver
+                                   : std::numeric_limits<double>::quiet_NaN();
 }
 
 }  // namespace persona

@@ -26,7 +26,7 @@ class TransferStage : public Stage {
 
  private:
   DeformationTransfer transfer_;
-  cv::Mat1b driver_mask_, puppet_mask_;
+  const PersonaModel &driver_, &puppet_;  // their mean shapes, for the roughness
 };
 
 }  // namespace persona

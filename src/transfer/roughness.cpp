@@ -3,6 +3,8 @@
 #include <cassert>
 #include <limits>
 
+#include "geometry/bilinear.hpp"
+
 namespace persona {
 
 double laplacian_energy(const cv::Mat3f& field, const cv::Mat1b& mask) {
@@ -20,6 +22,21 @@ double laplacian_energy(const cv::Mat3f& field, const cv::Mat1b& mask) {
     }
   }
   return n > 0 ? sum / n : std::numeric_limits<double>::quiet_NaN();
+}
+
+double shape_roughness(const cv::Mat3f& displacement, const cv::Mat1f& depth,
+                       const CanonicalGrid& grid, const cv::Mat1b& mask) {
+  assert(displacement.size() == depth.size());
+  const float px = static_cast<float>(grid.px_per_cm);
+  cv::Mat3f shape(displacement.size());
+  for (int y = 0; y < shape.rows; ++y)
+    for (int x = 0; x < shape.cols; ++x) {
+      const cv::Vec3f d = displacement(y, x);
+      // Model +y is grid -v.
+      const cv::Point2f to(x + d[0] * px, y - d[1] * px);
+      shape(y, x) = {d[0], d[1], depth(y, x) + d[2] - bilinear(depth, to)};
+    }
+  return laplacian_energy(shape, mask);
 }
 
 }  // namespace persona

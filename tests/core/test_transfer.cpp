@@ -285,3 +285,27 @@ TEST_CASE("roughness: the Laplacian energy of known fields", "[transfer]") {
   CHECK(laplacian_energy(ridge, mask) == Approx(30.0 / 38).epsilon(1e-6));
   CHECK(std::isnan(laplacian_energy(linear, cv::Mat1b::zeros(40, 50))));
 }
+
+TEST_CASE("roughness: sliding along a carved surface changes no shape, another's slope does",
+          "[transfer]") {
+  // A surface carved with ridges 10 px apart (depth 0.05 sin(2 pi x / 10) cm on a 10 px/cm
+  // grid: slopes up to 17 degrees) and its mesh slid 1 px to the right along it: each point's
+  // depth follows the carving, the shape stays the same.
+  const CanonicalGrid g = flat_grid(60, 40);
+  cv::Mat1f depth(40, 60);
+  for (int y = 0; y < 40; ++y)
+    for (int x = 0; x < 60; ++x) depth(y, x) = 0.05f * std::sin(2 * float(CV_PI) * x / 10);
+  const cv::Mat1b mask(40, 60, uchar(255));
+  const cv::Mat3f slide = lift_flow(cv::Mat2f(40, 60, cv::Vec2f(1, 0)), depth, g);
+  // The same motion taking on a slope of its own, 0.5 cm per cm on alternate rows (a crease
+  // every other row).
+  cv::Mat3f creased = slide.clone();
+  for (int y = 0; y < 40; y += 2)
+    for (int x = 0; x < 60; ++x) creased(y, x)[2] += 0.05f;
+  const double slid = shape_roughness(slide, depth, g, mask);
+  INFO("energy of the slide " << laplacian_energy(slide, mask) << ", as a shape " << slid);
+  CHECK(laplacian_energy(slide, mask) > 5e-5);  // every carving in its depth
+  CHECK(slid < 1e-9);
+  // The crease's height off the surface is 0.05 cm on every other row: |Laplacian| 0.1.
+  CHECK(shape_roughness(creased, depth, g, mask) == Approx(0.01).epsilon(1e-3));
+}
