@@ -46,8 +46,11 @@ RenderStage::RenderStage(const PersonaModel& puppet, const PersonaModel& driver,
 
 namespace {
 
+// The area of a triangle's projection onto the face's plane (model x and y): parting lips
+// stretch the mouth's triangles along the face, and the depth the mesh takes on between them
+// (the puppet's own mean surface there) must not count.
 float triangle_area(const cv::Vec3f& a, const cv::Vec3f& b, const cv::Vec3f& c) {
-  return 0.5f * static_cast<float>(cv::norm((b - a).cross(c - a)));
+  return 0.5f * std::abs((b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]));
 }
 
 cv::Vec3f at(const cv::Mat3f& points, cv::Point2f uv) {

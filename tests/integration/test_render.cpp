@@ -114,6 +114,24 @@ TEST_CASE("render: parted lips show the mouth interior, closed lips do not",
   CHECK(cv::countNonZero(hit) > 0.8 * box.area());
 }
 
+TEST_CASE("render: lips that move in depth only are not parted", "[integration][render]") {
+  // Below the inner-lip line, between the mouth corners, the mesh steps 0.8 cm towards the
+  // camera: the triangles across the step are three times their rest area in 3-D, but the
+  // lips have not moved apart along the face.
+  const PersonaModel& p = models().puppet;
+  RenderStage stage(p, models().driver, params(OutputMode::face));
+  stage.configure({kFrame.width, kFrame.height, 30});
+  const auto& f = p.mean_fiducials;
+  const float lip_y = 0.5f * (f[62].y + f[66].y);
+  const float left = f[ibug::kMouthRight].x, right = f[ibug::kMouthLeft].x;
+  FrameRecord forward = frame_record(cv::Mat3b(kFrame, cv::Vec3b(20, 20, 20)));
+  for (int v = 0; v < p.grid.height; ++v)
+    for (int u = 0; u < p.grid.width; ++u)
+      if (v > lip_y && u > left && u < right) forward.puppet_displacement(v, u) = {0, 0, 0.8f};
+  stage.process(forward);
+  CHECK(count_colour(forward.image, kGreen) == 0);
+}
+
 TEST_CASE(
     "render: composite leaves the driver outside the face, side-by-side is driver | "
     "composite, face is on the background",
