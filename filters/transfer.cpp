@@ -23,11 +23,11 @@ void TransferStage::process(FrameRecord& frame) {
   }
   if (frame.new_track) transfer_.reset();  // its foot searches and ROF warm-start per track
   frame.puppet_displacement = transfer_.process(frame.driver_delta).clone();
-  // A still driver has no roughness to compare with.
-  const double driver =
-      shape_roughness(frame.driver_delta, driver_.mean_depth, driver_.grid, driver_.mask);
+  // A still driver has no roughness to compare with. Its field is a lifted flow (driver_flow):
+  // no height off its surface, only its components along the face count.
+  const double driver = laplacian_energy(frame.driver_delta, driver_.mask, 2);
   frame.roughness = driver > 1e-12 ? shape_roughness(frame.puppet_displacement, puppet_.mean_depth,
-                                                     puppet_.grid, puppet_.mask) /
+                                                     puppet_.grid, puppet_.mask, scratch_) /
                                          driver
                                    : std::numeric_limits<double>::quiet_NaN();
 }

@@ -27,6 +27,7 @@ class TransferStage : public Stage {
  private:
   DeformationTransfer transfer_;
   const PersonaModel &driver_, &puppet_;  // their mean shapes, for the roughness
+  cv::Mat3f scratch_;                     // the roughness's decomposed fields
 };
 
 }  // namespace persona

@@ -302,10 +302,12 @@ TEST_CASE("roughness: sliding along a carved surface changes no shape, another's
   cv::Mat3f creased = slide.clone();
   for (int y = 0; y < 40; y += 2)
     for (int x = 0; x < 60; ++x) creased(y, x)[2] += 0.05f;
-  const double slid = shape_roughness(slide, depth, g, mask);
+  cv::Mat3f scratch;
+  const double slid = shape_roughness(slide, depth, g, mask, scratch);
   INFO("energy of the slide " << laplacian_energy(slide, mask) << ", as a shape " << slid);
   CHECK(laplacian_energy(slide, mask) > 5e-5);  // every carving in its depth
   CHECK(slid < 1e-9);
+  CHECK(laplacian_energy(slide, mask, 2) == Approx(slid).margin(1e-9));  // no height to count
   // The crease's height off the surface is 0.05 cm on every other row: |Laplacian| 0.1.
-  CHECK(shape_roughness(creased, depth, g, mask) == Approx(0.01).epsilon(1e-3));
+  CHECK(shape_roughness(creased, depth, g, mask, scratch) == Approx(0.01).epsilon(1e-3));
 }
