@@ -181,11 +181,11 @@ TEST_CASE("transfer: driver = puppet gives back the driver's deformation", "[tra
   cv::absdiff(raw.raw_magnitude(), len, raw_err);
   double worst, worst_d = 0;
   cv::minMaxLoc(raw_err, nullptr, &worst, nullptr, nullptr, inner);
-  CHECK(worst < 2e-3);  // cm, of up to 0.27
+  CHECK(worst < 1e-4);  // cm, of up to 0.27: float and Gauss-Newton precision (1e-6 here)
   for (int v = 0; v < size.height; ++v)
     for (int u = 0; u < size.width; ++u)
       if (inner(v, u)) worst_d = std::max(worst_d, cv::norm(same(v, u) - delta(v, u)));
-  CHECK(worst_d < 2e-3);
+  CHECK(worst_d < 1e-4);
 
   // Denoised, it is the flow with its length denoised in the same way, lifted the same way:
   // the transfer itself adds nothing.
@@ -203,7 +203,7 @@ TEST_CASE("transfer: driver = puppet gives back the driver's deformation", "[tra
   for (int v = 0; v < size.height; ++v)
     for (int u = 0; u < size.width; ++u)
       if (inner(v, u)) max_err = std::max(max_err, cv::norm(out(v, u) - expect(v, u)));
-  CHECK(max_err < 3e-3);
+  CHECK(max_err < 1e-4);
 }
 
 TEST_CASE("transfer: a point off a smooth surface is located at its foot point", "[transfer]") {
