@@ -97,6 +97,8 @@ nlohmann::json make_report(const std::vector<FrameRecord>& frames, const RunCoun
         lm_o.push_back(frames[i].output.grid_landmarks);
     pose_d.push_back(frames[i].driver.pose), pose_o.push_back(frames[i].output.pose);
   }
+  std::vector<double> mouth_diff(mouth_d.size());
+  for (size_t i = 0; i < mouth_d.size(); ++i) mouth_diff[i] = mouth_o[i] - mouth_d[i];
   const Correlation mouth = correlate(mouth_d, mouth_o, params.still_std, params.still_ratio);
   const Correlation eyes = correlate(eye_d, eye_o, params.still_std, params.still_ratio);
   const auto residuals = expression_residuals(lm_d, lm_o);
@@ -114,6 +116,7 @@ nlohmann::json make_report(const std::vector<FrameRecord>& frames, const RunCoun
                      {"eye_corr", figure(measured ? eyes.r : kNotMeasured)},
                      {"mouth_gain", figure(measured ? mouth.gain : kNotMeasured)},
                      {"eye_gain", figure(measured ? eyes.gain : kNotMeasured)},
+                     {"mouth_offset", figure(measured ? quantile(mouth_diff, 0.5) : kNotMeasured)},
                      {"mouth_ceiling", figure(measured ? mouth.ceiling : kNotMeasured)},
                      {"eye_ceiling", figure(measured ? eyes.ceiling : kNotMeasured)},
                      {"residual", figure(mean(residuals))},
@@ -240,6 +243,7 @@ std::string report_table(const nlohmann::json& r) {
   row("eye opening correlation", "expression.eye_corr", "");
   row("mouth opening gain (output/driver)", "expression.mouth_gain", "");
   row("eye opening gain (output/driver)", "expression.eye_gain", "");
+  row("mouth opening offset (output-driver, median)", "expression.mouth_offset", "");
   row("mouth corr ceiling (driver noise)", "expression.mouth_ceiling", "");
   row("eye corr ceiling (driver noise)", "expression.eye_ceiling", "");
   row("residual (inter-ocular)", "expression.residual", "");

@@ -9,6 +9,7 @@
 #include "eval/evaluation.hpp"
 #include "eval/observe.hpp"
 #include "eval/requirements.hpp"
+#include "face/landmarks.hpp"
 #include "synthetic_face.hpp"
 
 using namespace persona;
@@ -35,9 +36,10 @@ struct SyntheticVideo {
 };
 
 /// Frame t: head turning and nodding, mouth and eyes opening on their own rhythms (their
-/// swings scaled by `opening`); `yaw_offset` turns every frame further.
+/// swings scaled by `opening`, the mouth's about `mouth_rest` cm); `yaw_offset` turns every
+/// frame further.
 SyntheticVideo make_video(const test::TemplateFixture& T, double yaw_offset, bool render,
-                          int freeze_at = -1, double opening = 1) {
+                          int freeze_at = -1, double opening = 1, double mouth_rest = 0.3) {
   const FrontalizeParams params = FrontalizeParams::from_config(T.config);
   const Camera cam = Camera::for_image(kFrame, params.focal_factor);
   const cv::Mat3b texture = test::grid_texture(T.grid.size());
@@ -47,7 +49,7 @@ SyntheticVideo make_video(const test::TemplateFixture& T, double yaw_offset, boo
     const Pose pose =
         pose_from_angles({-12 + 2.0 * k + yaw_offset, 6 * std::sin(k * 0.7), 3}, {0.5, -0.5, 42});
     std::vector<cv::Point2f> lm;
-    for (const auto& X : expressive(T.frontal, 0.3 + opening * 0.3 * std::sin(k * 0.9),
+    for (const auto& X : expressive(T.frontal, mouth_rest + opening * 0.3 * std::sin(k * 0.9),
                                     opening * 0.1 * std::cos(k * 1.3)))
       lm.push_back(cv::Point2f(pose.project(X, cam)));
     cv::Mat3b frame;
@@ -128,7 +130,15 @@ TEST_CASE(
     const auto r = report_of(records(T, d, d));
     CHECK(fig(r, "expression.mouth_gain") == Approx(1).margin(1e-9));
     CHECK(fig(r, "expression.eye_gain") == Approx(1).margin(1e-9));
+    CHECK(fig(r, "expression.mouth_offset") == Approx(0).margin(1e-9));
     CHECK(fig(r, "coverage.ghost") == 0);
+  }
+  SECTION("a mouth 0.2 cm more open in every frame: the gain 1, the offset 0.2 cm") {
+    const auto r = report_of(records(T, d, make_video(T, 0, false, -1, 1, 0.5)));
+    const auto& l = T.frontal.landmarks3d;
+    const double iod_cm = cv::norm(l[ibug::kRightEyeOuter] - l[ibug::kLeftEyeOuter]);
+    CHECK(fig(r, "expression.mouth_gain") == Approx(1).margin(0.03));
+    CHECK(fig(r, "expression.mouth_offset") == Approx(0.2 / iod_cm).epsilon(0.05));
   }
   SECTION("half the swing: gains 0.5, the correlation still 1") {
     const auto r = report_of(records(T, d, make_video(T, 0, false, -1, 0.5)));
