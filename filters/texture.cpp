@@ -5,9 +5,9 @@
 namespace persona {
 
 TextureStage::TextureStage(const PersonaModel& puppet, const PersonaModel& driver,
-                           const TextureParams& params)
+                           const std::vector<cv::Point2f>& rest, const TextureParams& params)
     : texture_(puppet, params),
-      puppet_mean_(fiducials49(puppet.mean_fiducials)),
+      puppet_rest_(fiducials49(rest)),
       driver_mean_(fiducials49(driver.mean_fiducials)) {}
 
 FrameFormat TextureStage::configure(const FrameFormat& input) {
@@ -23,7 +23,7 @@ void TextureStage::process(FrameRecord& frame) {
     return;
   }
   if (frame.new_track) texture_.reset();
-  const auto target = target_fiducials(puppet_mean_, frame.driver_fiducials, driver_mean_);
+  const auto target = target_fiducials(puppet_rest_, frame.driver_fiducials, driver_mean_);
   frame.texture = texture_.synthesize(target);  // kept while the frame holds them
   frame.texture_uv = texture_.texture_coordinates();
 }

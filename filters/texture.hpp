@@ -11,7 +11,10 @@ namespace persona {
 
 class TextureStage : public Stage {
  public:
-  TextureStage(const PersonaModel& puppet, const PersonaModel& driver, const TextureParams& params);
+  /// The targets are the driver's fiducial motion from its mean added to the puppet's
+  /// `rest` (68 on its grid: transfer/rest_expression.hpp, or its mean fiducials).
+  TextureStage(const PersonaModel& puppet, const PersonaModel& driver,
+               const std::vector<cv::Point2f>& rest, const TextureParams& params);
   std::string name() const override { return "texture"; }
   bool serial() const override { return true; }
   FrameFormat configure(const FrameFormat& input) override;
@@ -19,7 +22,7 @@ class TextureStage : public Stage {
 
  private:
   ExpressionTexture texture_;
-  std::vector<cv::Point2f> puppet_mean_, driver_mean_;  // the 49 fiducials of each model
+  std::vector<cv::Point2f> puppet_rest_, driver_mean_;  // the 49 fiducials of each
 };
 
 }  // namespace persona

@@ -8,12 +8,15 @@ namespace persona {
 
 TransferStage::TransferStage(const PersonaModel& driver, const PersonaModel& puppet,
                              const TransferParams& params,
-                             const CorrespondenceParams& correspondence)
+                             const CorrespondenceParams& correspondence,
+                             const cv::Mat2f& rest_offset)
     : transfer_(grid_surface(driver.mean_depth, driver.mask, driver.grid),
                 grid_surface(puppet.mean_depth, puppet.mask, puppet.grid),
                 grid_correspondence(driver, puppet, correspondence), params),
       driver_(driver),
-      puppet_(puppet) {}
+      puppet_(puppet) {
+  transfer_.set_rest(rest_offset);
+}
 
 void TransferStage::process(FrameRecord& frame) {
   if (frame.driver_delta.empty()) {

@@ -12,9 +12,11 @@ namespace persona {
 
 class TransferStage : public Stage {
  public:
-  /// The correspondence is computed here, once for the pair.
+  /// The correspondence is computed here, once for the pair; the puppet's displacements
+  /// start from its rest (transfer/rest_expression.hpp; empty: its mean).
   TransferStage(const PersonaModel& driver, const PersonaModel& puppet,
-                const TransferParams& params, const CorrespondenceParams& correspondence);
+                const TransferParams& params, const CorrespondenceParams& correspondence,
+                const cv::Mat2f& rest_offset);
   std::string name() const override { return "transfer"; }
   bool serial() const override { return true; }
   FrameFormat configure(const FrameFormat& input) override {

@@ -18,6 +18,7 @@
 #include "filters/transfer.hpp"
 #include "io/model_cache.hpp"
 #include "io/model_file.hpp"
+#include "transfer/rest_expression.hpp"
 
 namespace persona::cli {
 
@@ -145,6 +146,7 @@ std::vector<std::unique_ptr<Stage>> puppet_stages(const std::string& mode, const
   const bool mesh = mode == "mesh";
   std::vector<std::unique_ptr<Stage>> stages(mesh ? 5 : 6);
   const CorrespondenceParams corr = CorrespondenceParams::from_config(cfg);
+  const PuppetRest rest = puppet_rest(m.puppet, m.driver, RestParams::from_config(cfg));
   tbb::task_group made;
   made.run([&] { stages[0] = std::make_unique<TrackStage>(TrackParams::from_config(cfg)); });
   made.run([&] {
@@ -153,7 +155,7 @@ std::vector<std::unique_ptr<Stage>> puppet_stages(const std::string& mode, const
   });
   made.run([&] {
     stages[3] = std::make_unique<TransferStage>(
-        m.driver, m.puppet, TransferParams::from_config(cfg, m.puppet.grid), corr);
+        m.driver, m.puppet, TransferParams::from_config(cfg, m.puppet.grid), corr, rest.offset);
   });
   if (mesh) {
     made.run([&] {
@@ -163,8 +165,8 @@ std::vector<std::unique_ptr<Stage>> puppet_stages(const std::string& mode, const
   } else {
     made.run([&] {
       try {
-        stages[4] =
-            std::make_unique<TextureStage>(m.puppet, m.driver, TextureParams::from_config(cfg));
+        stages[4] = std::make_unique<TextureStage>(m.puppet, m.driver, rest.fiducials,
+                                                   TextureParams::from_config(cfg));
       } catch (const std::runtime_error& e) {  // the model's fault: name its file
         throw std::runtime_error(m.puppet_path.string() + ": " + e.what());
       }

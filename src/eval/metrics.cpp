@@ -19,10 +19,6 @@ double dist(const std::vector<cv::Point2f>& l, int a, int b) {
   return cv::norm(l[a] - l[b]);
 }
 
-double inter_ocular(const std::vector<cv::Point2f>& l) {
-  return dist(l, ibug::kRightEyeOuter, ibug::kLeftEyeOuter);
-}
-
 double stddev(const std::vector<double>& v, double m) {
   double s = 0;
   for (double x : v) s += (x - m) * (x - m);

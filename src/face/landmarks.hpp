@@ -2,6 +2,7 @@
 #pragma once
 
 #include <array>
+#include <cmath>
 #include <vector>
 
 namespace persona {
@@ -35,5 +36,12 @@ inline constexpr int kNoseTip = 30;
 inline constexpr int kMouthRight = 48;
 inline constexpr int kMouthLeft = 54;
 }  // namespace ibug
+
+/// The distance between the outer eye corners: the unit in which faces of any size compare.
+template <class Point>
+double inter_ocular(const std::vector<Point>& landmarks68) {
+  const auto d = landmarks68[ibug::kLeftEyeOuter] - landmarks68[ibug::kRightEyeOuter];
+  return std::hypot(double(d.x), double(d.y));
+}
 
 }  // namespace persona

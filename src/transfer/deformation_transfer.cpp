@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstddef>
 #include <limits>
+#include <stdexcept>
 
 #include <opencv2/core/utility.hpp>
 
@@ -495,6 +496,18 @@ void DeformationTransfer::magnitudes_avx2(const cv::Mat3f& delta, int begin, int
 }
 #endif
 
+void DeformationTransfer::set_rest(const cv::Mat2f& offset) {
+  for (auto& r : rest_) r.clear();
+  if (offset.empty()) return;
+  if (offset.size() != puppet_.points.size())
+    throw std::invalid_argument("transfer: the rest offset is not on the puppet's grid");
+  const int W = offset.cols;
+  for (int i : pixels_) {
+    rest_[0].push_back(offset(i / W, i % W)[0]);
+    rest_[1].push_back(offset(i / W, i % W)[1]);
+  }
+}
+
 const cv::Mat3f& DeformationTransfer::process(const cv::Mat3f& delta) {
   assert(delta.size() == driver_.points.size() && delta.isContinuous());
   // In blocks of eight pixels, so that a pixel takes the same path (vector or tail) however
@@ -514,9 +527,11 @@ const cv::Mat3f& DeformationTransfer::process(const cv::Mat3f& delta) {
   // D^ f* along the face (model +y is grid -v), lifted onto the puppet's mean surface as the
   // driver's flow was lifted onto the driver's.
   const int W = displacement_.cols;
+  const bool rest = !rest_[0].empty();
   for (size_t k = 0; k < pixels_.size(); ++k) {
     const int i = pixels_[k], u = i % W, v = i / W;
-    const cv::Point2f to(u + direction_[0][k] * fs[i], v - direction_[1][k] * fs[i]);
+    cv::Point2f to(u + direction_[0][k] * fs[i], v - direction_[1][k] * fs[i]);
+    if (rest) to += cv::Point2f(rest_[0][k], rest_[1][k]);
     out[i] = bilinear(puppet_.points, to) - puppet_.points(v, u);
   }
   raw_ /= to_px;

@@ -83,6 +83,9 @@ class DeformationTransfer {
   const cv::Mat3f& process(const cv::Mat3f& delta);
   /// Forgets the previous frames: the next one starts its foot searches and ROF solve cold.
   void reset();
+  /// Where the puppet's displacements start from: an offset along the face on its grid (grid
+  /// px, x and y; transfer/rest_expression.hpp). Empty (the default): its mean.
+  void set_rest(const cv::Mat2f& offset);
 
   /// The last frame's raw magnitudes f (before denoising, cm), for tests and inspection.
   const cv::Mat1f& raw_magnitude() const { return raw_; }
@@ -126,6 +129,7 @@ class DeformationTransfer {
   RofState rof_;
   cv::Mat1f raw_;
   std::vector<float> direction_[2];  // D^ along the face per mask pixel k, planar
+  std::vector<float> rest_[2];       // the rest's offset per mask pixel k (empty: none)
   cv::Mat3f displacement_;
 };
 

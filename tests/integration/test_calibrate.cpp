@@ -45,7 +45,7 @@ TEST_CASE("calibrate: a camera's frames flow through calibration, then drive the
         std::make_unique<DriverFlowStage>(m->driver, DriverFlowParams::from_config(cfg)));
     b.stages.push_back(std::make_unique<TransferStage>(
         m->driver, puppet, TransferParams::from_config(cfg, puppet.grid),
-        CorrespondenceParams::from_config(cfg)));
+        CorrespondenceParams::from_config(cfg), cv::Mat2f()));
     b.stages.push_back(
         std::make_unique<MeshRenderStage>(puppet, m->driver, NoFaceParams::from_config(cfg)));
     b.models = std::move(m);

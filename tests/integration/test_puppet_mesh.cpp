@@ -19,6 +19,7 @@
 #include "io/media/video_reader.hpp"
 #include "io/model_file.hpp"
 #include "tests/support/maps.hpp"
+#include "transfer/rest_expression.hpp"
 
 using namespace persona;
 
@@ -33,7 +34,8 @@ TEST_CASE("puppet mesh: the Obama model's lips follow the AOC driver's",
   PoseStage pose(driver, PoseParams::from_config(cfg));
   DriverFlowStage flow(driver, DriverFlowParams::from_config(cfg));
   TransferStage transfer(driver, puppet, TransferParams::from_config(cfg, puppet.grid),
-                         CorrespondenceParams::from_config(cfg));
+                         CorrespondenceParams::from_config(cfg),
+                         puppet_rest(puppet, driver, RestParams::from_config(cfg)).offset);
   io::VideoReader reader(std::string(PERSONA_SAMPLES_DIR) + "/aoc/aoc.mp4");
   const FrameFormat fmt{reader.info().width, reader.info().height, reader.info().fps};
   for (Stage* s : std::initializer_list<Stage*>{&track, &pose, &flow, &transfer}) s->configure(fmt);
@@ -122,6 +124,14 @@ TEST_CASE("puppet mesh: the Obama model's lips follow the AOC driver's",
   CHECK(median(yaw_error) < 3.0);
   CHECK(median(roll_error) < 3.0);
   CHECK(std::abs(median(pitch_offset)) < 3.0);
+  // The puppet starts from the driver's rest (transfer/rest_expression.hpp): over the clip its
+  // mesh's lips part as far as the driver's, each in its own face's inter-ocular units (from
+  // its mean, the Obama model's mesh read 0.081 against AOC's 0.061; from the rest 0.058).
+  const double puppet_iod =
+      cv::norm(puppet3d[ibug::kRightEyeOuter] - puppet3d[ibug::kLeftEyeOuter]);
+  INFO("median inner-lip opening (inter-ocular): driver " << median(driver_open) << ", puppet mesh "
+                                                          << median(puppet_open) / puppet_iod);
+  CHECK(std::abs(median(puppet_open) / puppet_iod - median(driver_open)) < 0.01);
 }
 
 TEST_CASE("correspondence: the AOC and Obama models match without folds, features on features",
