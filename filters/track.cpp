@@ -10,6 +10,10 @@
 namespace persona {
 namespace {
 
+// iBUG 37, 38, 40, 41, 43, 44, 46, 47: the lids (36, 39, 42, 45 are the eyes' corners).
+bool is_lid(int i) {
+  return i >= 36 && i <= 47 && i != 36 && i != 39 && i != 42 && i != 45;
+}
 constexpr int kMouthFirst = 48;  // iBUG 48-67: outer and inner lips
 
 double iou(const cv::Rect2f& a, const cv::Rect2f& b) {
@@ -44,6 +48,9 @@ TrackParams TrackParams::from_config(const Config& cfg) {
   p.euro.min_cutoff = cfg.real("track.min_cutoff_hz", 1e-3, 1e3);
   p.euro.beta = cfg.real("track.beta", 0.0, 1e3);
   p.euro.d_cutoff = cfg.real("track.d_cutoff_hz", 1e-3, 1e3);
+  p.lid_euro = p.euro;
+  p.lid_euro.min_cutoff = cfg.real("track.lid_min_cutoff_hz", 1e-3, 1e3);
+  p.lid_euro.beta = cfg.real("track.lid_beta", 0.0, 1e3);
   p.mouth_euro = p.euro;
   p.mouth_euro.min_cutoff = cfg.real("track.mouth_min_cutoff_hz", 1e-3, 1e3);
   p.mouth_euro.beta = cfg.real("track.mouth_beta", 0.0, 1e3);
@@ -194,8 +201,10 @@ void TrackStage::process(FrameRecord& frame) {
   for (int i = 0; i < kLandmarks; ++i) {
     cv::Point2f p = last_[i];
     if (params_.smooth) {
-      // The lips move fastest of all: they get their own, quicker cutoff.
-      const OneEuroParams& e = i >= kMouthFirst ? params_.mouth_euro : params_.euro;
+      // Lips and lids move fastest of all: they get their own, quicker cutoffs.
+      const OneEuroParams& e = i >= kMouthFirst ? params_.mouth_euro
+                               : is_lid(i)      ? params_.lid_euro
+                                                : params_.euro;
       p.x = static_cast<float>(filters_[2 * i](p.x, frame_dt_, e));
       p.y = static_cast<float>(filters_[2 * i + 1](p.y, frame_dt_, e));
     }

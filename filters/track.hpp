@@ -36,7 +36,8 @@ struct TrackParams {
   double min_contrast = 2.0;    ///< standard deviation of the colour channels inside the
                                 ///< landmarks' hull (0-255), at least
   bool smooth = true;
-  OneEuroParams euro;        ///< for every landmark but the lips
+  OneEuroParams euro;        ///< for the jaw, brows, nose and eye corners
+  OneEuroParams lid_euro;    ///< for the eyelids (iBUG 37, 38, 40, 41, 43, 44, 46, 47)
   OneEuroParams mouth_euro;  ///< for the lips (iBUG 48-67)
 
   static TrackParams from_config(const Config& cfg);
