@@ -12,7 +12,7 @@ namespace {
 
 // iBUG 37, 38, 40, 41, 43, 44, 46, 47: the lids (36, 39, 42, 45 are the eyes' corners).
 bool is_lid(int i) {
-  return i >= 36 && i <= 47 && i != 36 && i != 39 && i != 42 && i != 45;
+  return i > 36 && i < 48 && i != 39 && i != 42 && i != 45;
 }
 constexpr int kMouthFirst = 48;  // iBUG 48-67: outer and inner lips
 

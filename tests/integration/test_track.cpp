@@ -76,14 +76,12 @@ TEST_CASE("track: aoc.mp4 has a face on every frame, calm when still, mouth foll
   const double r = eval::correlate(open_raw, open_smooth, 0).r;
   INFO("mouth opening correlation, smoothed vs raw: " << r);
   CHECK(r > 0.95);
-  // So do the lids (37-41, 38-40, 43-47, 44-46): a blink lasts a few frames.
+  // So do the lids, as eval measures them: a blink lasts a few frames.
   std::vector<double> lids_raw, lids_smooth;
-  const auto lids = [](const std::vector<cv::Point2f>& l) {
-    return cv::norm(l[37] - l[41]) + cv::norm(l[38] - l[40]) + cv::norm(l[43] - l[47]) +
-           cv::norm(l[44] - l[46]);
-  };
-  for (size_t i = 0; i < raw.size(); ++i)
-    lids_raw.push_back(lids(raw[i])), lids_smooth.push_back(lids(smooth[i]));
+  for (size_t i = 0; i < raw.size(); ++i) {
+    lids_raw.push_back(eval::expression_features(raw[i]).eyes);
+    lids_smooth.push_back(eval::expression_features(smooth[i]).eyes);
+  }
   const double c = eval::correlate(lids_raw, lids_smooth, 0).r;
   INFO("eye opening correlation, smoothed vs raw: " << c);
   CHECK(c > 0.9);
