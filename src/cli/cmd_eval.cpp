@@ -32,6 +32,7 @@
 #include "eval/identity.hpp"
 #include "eval/observe.hpp"
 #include "eval/plot.hpp"
+#include "eval/realism.hpp"
 #include "eval/requirements.hpp"
 #include "face/lip_mask.hpp"
 #include "io/media/video_reader.hpp"
@@ -304,6 +305,7 @@ void evaluate(EvalOptions o) {
   const int driver_class_frames =
       static_cast<int>(cfg.integer("eval.driver_class_frames", 2, 10000));
   const int tile_height = static_cast<int>(cfg.integer("eval.sheet_tile_height", 48, 1080));
+  const eval::RealismParams realism = eval::RealismParams::from_config(cfg);
   std::optional<TempDir> made;
   if (o.output.empty()) make_output(o, made.emplace("eval"));
   // The cheap checks first: a missing video or bad statistics fail before the models load.
@@ -338,6 +340,13 @@ void evaluate(EvalOptions o) {
   const std::array<const FrontalizationShape*, 3> shapes = {&driver_shape, &puppet_shape,
                                                             &puppet_shape};
 
+  // Blotches: the output's face against the puppet's own photos.
+  std::vector<cv::Mat3b> photo_textures;
+  std::vector<cv::Mat1b> photo_visible;
+  for (const auto& p : puppet.photos)
+    photo_textures.push_back(p.texture), photo_visible.push_back(p.visible);
+  const eval::HighlightReference highlights(photo_textures, photo_visible, mask, realism);
+  counts.photos_highlight = highlights.photos_share();
   tbb::enumerable_thread_specific<FaceDetector> detectors([&] { return S.detector.clone(); });
   std::vector<eval::FrameRecord> records;
   std::vector<cv::Mat1b> output_identity, driver_class;
@@ -384,6 +393,15 @@ void evaluate(EvalOptions o) {
       if (!driver_model && od && (records.size() - 1) % class_stride == 0)
         driver_class.push_back(
             eval::identity_image(od->texture, od->frontal.visible, mask, id_params));
+      if (od && out.size() == d.size()) {
+        const cv::Mat1b face = eval::face_region(d.size(), od->landmarks);
+        const cv::Mat1b region = eval::replaced_region(d, out, face, realism);
+        if (!region.empty()) {
+          records.back().seam = eval::seam_energy(d, out, region, realism);
+          records.back().colour_de = eval::border_colour_difference(d, out, region, face, realism);
+        }
+      }
+      if (oo) records.back().highlight = highlights.share(oo->texture, oo->frontal.visible);
       if (orf && out.size() == ref.size()) {
         // The output seen through the reference's frontalization: the same face region.
         const cv::Mat1b where = mask & orf->frontal.visible;

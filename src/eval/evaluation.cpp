@@ -185,6 +185,22 @@ nlohmann::json make_report(const std::vector<FrameRecord>& frames, const RunCoun
                     std::to_string(counts.reference_frames) + " frames and the driver " +
                     std::to_string(counts.driver_frames));
 
+  // Realism: the seam's energy as a ratio of means over the frames (a frame whose driver is
+  // smooth at the border would make a per-frame ratio explode), the others per frame.
+  std::vector<double> seam_o, seam_d, colour, highlight;
+  for (const auto& f : frames) {
+    if (!std::isnan(f.seam.output))
+      seam_o.push_back(f.seam.output), seam_d.push_back(f.seam.driver);
+    if (!std::isnan(f.colour_de)) colour.push_back(f.colour_de);
+    if (!std::isnan(f.highlight)) highlight.push_back(f.highlight);
+  }
+  r["realism"] = {{"seam", figure(ratio(mean(seam_o), mean(seam_d)))},
+                  {"colour_de", figure(quantile(colour, 0.5))},
+                  {"highlight", figure(ratio(mean(highlight), counts.photos_highlight))},
+                  {"highlight_share", figure(mean(highlight))},
+                  {"photos_highlight_share", figure(counts.photos_highlight)},
+                  {"frames", seam_o.size()}};
+
   long fallback = 0;
   for (const auto& f : frames) fallback += f.driver.found && !f.output.found;
   const long dropped = std::max(0L, counts.driver_frames - counts.output_frames);
@@ -223,6 +239,9 @@ nlohmann::json make_report(const std::vector<FrameRecord>& frames, const RunCoun
     if (!std::isnan(f.self.mse)) p["psnr"] = figure(psnr(f.self.mse)), p["ssim"] = f.self.ssim;
     if (!std::isnan(f.mouth.mse))
       p["mouth_psnr"] = figure(psnr(f.mouth.mse)), p["mouth_ssim"] = f.mouth.ssim;
+    if (!std::isnan(f.seam.output)) p["seam"] = figure(ratio(f.seam.output, f.seam.driver));
+    if (!std::isnan(f.colour_de)) p["colour_de"] = f.colour_de;
+    if (!std::isnan(f.highlight)) p["highlight"] = f.highlight;
     per.push_back(p);
   }
   r["per_frame"] = per;
@@ -266,6 +285,10 @@ std::string report_table(const nlohmann::json& r) {
   row("baseline 1 SSIM", "self_reenactment.baseline_ssim", "");
   row("PSNR in the mouth", "self_reenactment.mouth_psnr", "dB");
   row("SSIM in the mouth", "self_reenactment.mouth_ssim", "");
+  out += "realism\n";
+  row("seam (border gradient, output / driver)", "realism.seam", "");
+  row("colour step at the border (dE00, output - driver)", "realism.colour_de", "");
+  row("highlights (output / puppet photos)", "realism.highlight", "");
   out += "coverage\n";
   row("tracked", "coverage.tracked", "frames");
   row("ghost (output face, no driver face)", "coverage.ghost", "frames");

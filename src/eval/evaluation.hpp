@@ -14,6 +14,7 @@
 
 #include "config/config.hpp"
 #include "eval/metrics.hpp"
+#include "eval/realism.hpp"
 #include "geometry/pose.hpp"
 
 namespace persona::eval {
@@ -38,6 +39,9 @@ struct FrameRecord {
   Fidelity self{kNotMeasured, kNotMeasured};                              ///< output vs reference
   Fidelity baseline{kNotMeasured, kNotMeasured};  ///< baseline 1 vs reference
   Fidelity mouth{kNotMeasured, kNotMeasured};     ///< output vs reference, mouth region only
+  SeamEnergy seam;                  ///< across the border of the region the output replaced
+  double colour_de = kNotMeasured;  ///< the colour step at that border, output minus driver
+  double highlight = kNotMeasured;  ///< share of the output face's pixels standing out
 };
 
 /// Frame-to-frame motion and flicker of one video, fed frame by frame in order.
@@ -74,8 +78,9 @@ struct EvalParams {
 struct RunCounts {
   long driver_frames = 0, output_frames = 0, reference_frames = 0;
   std::optional<long> stats_dropped, stats_fallback;
-  bool identity = false;   ///< a recogniser scored the output
-  bool reference = false;  ///< --reference was given
+  bool identity = false;                   ///< a recogniser scored the output
+  bool reference = false;                  ///< --reference was given
+  double photos_highlight = kNotMeasured;  ///< the puppet's photos' own highlight share
 };
 
 /// The report: the stable keys of issue 6 plus details, "flags" (what makes a figure

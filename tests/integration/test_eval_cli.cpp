@@ -49,7 +49,8 @@ void check_stable_keys(const nlohmann::json& j) {
         "pose.median_deg", "pose.p95_deg", "identity.puppet_share", "stability.ratio",
         "stability.flicker", "self_reenactment.psnr", "self_reenactment.ssim",
         "self_reenactment.baseline_psnr", "self_reenactment.baseline_ssim", "coverage.tracked",
-        "coverage.fallback", "coverage.dropped"}) {
+        "coverage.fallback", "coverage.dropped", "realism.seam", "realism.colour_de",
+        "realism.highlight"}) {
     INFO(key);
     CHECK_NOTHROW(at(j, key));
   }
@@ -89,6 +90,9 @@ TEST_CASE("persona eval: a passthrough run of aoc.mp4 measured, --require fails 
   CHECK(at(j, "stability.flicker").get<double>() == Approx(1).margin(0.2));
   CHECK(at(j, "identity.puppet_share").get<double>() < 0.05);
   CHECK(at(j, "self_reenactment.psnr").is_null());  // no --reference
+  // Nothing was replaced: no border to measure (the re-encoding's noise is not a face).
+  CHECK(at(j, "realism.seam").is_null());
+  CHECK(at(j, "realism.colour_de").is_null());
   CHECK(at(j, "coverage.tracked").get<int>() >= 190);
   CHECK(at(j, "coverage.fallback") == 0);
   CHECK(at(j, "coverage.dropped") == 0);
@@ -265,7 +269,7 @@ TEST_CASE("tools/eval-suite: a folder of drivers in one table, each model built 
   for (std::string line; std::getline(tsv, line);) rows.push_back(line);
   REQUIRE(rows.size() == 3);
   CHECK_THAT(rows[0], Contains("expression.mouth_gain") && Contains("coverage.ghost") &&
-                          Contains("fps") && Contains("p99_ms"));
+                          Contains("realism.seam") && Contains("fps") && Contains("p99_ms"));
   for (const std::string name : {"a", "b"}) {
     const auto row = std::find_if(rows.begin(), rows.end(), [&](const std::string& l) {
       return l.rfind(name + "\t", 0) == 0;
@@ -279,6 +283,9 @@ TEST_CASE("tools/eval-suite: a folder of drivers in one table, each model built 
   CHECK(at(j, "a.eval.frames").get<int>() == 25);
   CHECK(at(j, "b.run.frames_out").get<int>() == 25);
   CHECK(at(j, "a.eval.coverage.ghost").get<int>() == 0);
+  // A composite has a border: the realism figures are measured on it.
+  CHECK(at(j, "a.eval.realism.seam").get<double>() > 0);
+  CHECK(at(j, "a.eval.realism.colour_de").is_number());
   // A second run reuses the models (the build logs are not written again).
   fs::remove(out / "a.build.log");
   REQUIRE(run_command(suite).exit_code == 0);
