@@ -1,7 +1,6 @@
 #include "filters/render.hpp"
 
 #include <algorithm>
-#include <cstdint>
 #include <stdexcept>
 
 #include <opencv2/imgproc.hpp>
@@ -33,7 +32,11 @@ RenderParams RenderParams::from_config(const Config& cfg, const std::string& mod
   p.mouth_colour = {float(mouth[0]), float(mouth[1]), float(mouth[2])};
   p.background = colour("render.background");
   p.feather_px = cfg.real("render.feather_px", 0.0, 100.0);
-  p.colour_smoothing = cfg.real("render.colour_smoothing", 0.0, 0.99);
+  p.colour.mode = ColourMatchParams::mode_of(cfg.string("render.colour_match"));
+  p.colour.sigma = cfg.real("render.colour_sigma", 0.01, 2.0);
+  p.colour.ring = cfg.real("render.colour_ring", 0.0, 1.0);
+  p.colour.smoothing = cfg.real("render.colour_smoothing", 0.0, 0.99);
+  p.skin_rim = cfg.real("render.skin_rim", 0.0, 0.5);
   return p;
 }
 
@@ -42,6 +45,7 @@ RenderStage::RenderStage(const PersonaModel& puppet, const PersonaModel& driver,
     : puppet_(puppet),
       params_(params),
       to_driver_(puppet_to_driver(puppet, driver)),
+      colour_(params.colour),
       held_(params.no_face) {}
 
 namespace {
@@ -108,7 +112,7 @@ FrameFormat RenderStage::configure(const FrameFormat& input) {
   texture_.create(base_.rows + 2, base_.cols);
   const cv::Vec3f& m = params_.mouth_colour;
   texture_.rowRange(base_.rows, base_.rows + 2).setTo(cv::Vec4f(m[0], m[1], m[2], 0));
-  gain_ = {0, 0, 0};
+  colour_.reset();
   held_.configure(input.fps);
   FrameFormat out = input;
   if (params_.mode == OutputMode::side_by_side) out.width *= 2;
@@ -196,27 +200,9 @@ void RenderStage::draw(const FrameRecord& frame, cv::Mat3b& out) {
     held_.keep(r, colour, cov);
     return;
   }
-  // Colour match: per-channel gain taking the puppet's mean colour over the fully covered
-  // pixels to the driver's there (its skin under the same light), smoothed over time.
-  cv::Vec3d sum_puppet(0, 0, 0);
-  std::int64_t sum_driver[3] = {0, 0, 0};  // exact, as the double sum of integers was
-  for (int y = 0; y < r.height; ++y) {
-    const float* a = cov[y];
-    const cv::Vec3f* c = colour[y];
-    const cv::Vec3b* d = dst[y];
-    for (int x = 0; x < r.width; ++x)
-      if (a[x] >= 1) {
-        sum_puppet += cv::Vec3d(c[x]);
-        for (int k = 0; k < 3; ++k) sum_driver[k] += d[x][k];
-      }
-  }
-  for (int k = 0; k < 3; ++k) {
-    if (sum_puppet[k] <= 0) continue;
-    const float g = static_cast<float>(std::clamp(double(sum_driver[k]) / sum_puppet[k], 0.5, 2.0));
-    gain_[k] = gain_[k] == 0 ? g
-                             : static_cast<float>(params_.colour_smoothing * gain_[k] +
-                                                  (1 - params_.colour_smoothing) * g);
-  }
+  // Colour match (src/render/colour_match.hpp): the face to the driver's skin and light.
+  colour.copyTo(matched_);
+  colour_.apply(out, r, cov, matched_);
   // Feathered edge: the coverage eroded and blurred, never beyond the coverage itself. The
   // erosion runs on the coverage in 16ths (exact, and 4x the lanes of float).
   const int f = cvRound(params_.feather_px);
@@ -227,23 +213,35 @@ void RenderStage::draw(const FrameRecord& frame, cv::Mat3b& out) {
     coverage16_.convertTo(soft_, CV_32F, 1 / 16.0);
     cv::GaussianBlur(soft_, soft_, {2 * f + 1, 2 * f + 1}, f / 2.0);
   }
+  // At the face's rim (skin_rim face widths in from the coverage's edge) the face is drawn
+  // only over the driver's skin: the frame's own hair, glasses and background stay, and the
+  // face meets them along the driver's outline. Further in, everything is the puppet's.
+  const bool rim = params_.skin_rim > 0;
+  if (rim) {
+    const cv::Mat1b inside = cov >= 1;
+    cv::distanceTransform(inside, depth_, cv::DIST_L2, 3);
+    const float w = std::max(1.f, static_cast<float>(params_.skin_rim * r.width));
+    const cv::Mat1f& skin = colour_.driver_skin();
+    rim_keep_.create(r.size());
+    for (int y = 0; y < r.height; ++y)
+      for (int x = 0; x < r.width; ++x)
+        rim_keep_(y, x) =
+            std::max(std::clamp((depth_(y, x) - w) / (0.5f * w), 0.f, 1.f), skin(y, x));
+  }
   // "hold" keeps the face as blended: its colour-matched colour and its feathered alpha.
   const bool keep = held_.keeps();
   if (keep) held_colour_.create(r.size()), held_alpha_.create(r.size());
   for (int y = 0; y < r.height; ++y) {
     const float* a_cov = cov[y];
     const float* a_soft = f > 0 ? soft_[y] : a_cov;
-    const cv::Vec3f* c = colour[y];
+    const cv::Vec3f* c = matched_[y];
     cv::Vec3b* o = dst[y];
     for (int x = 0; x < r.width; ++x) {
-      const float a = std::max(0.f, std::min(a_soft[x], a_cov[x]));
-      if (keep) {
-        held_alpha_(y, x) = a;
-        held_colour_(y, x) = cv::Vec3f(gain_[0] * c[x][0], gain_[1] * c[x][1], gain_[2] * c[x][2]);
-      }
+      const float a = std::max(0.f, std::min(a_soft[x], a_cov[x])) * (rim ? rim_keep_(y, x) : 1.f);
+      if (keep) held_alpha_(y, x) = a, held_colour_(y, x) = c[x];
       if (a <= 0) continue;
       for (int k = 0; k < 3; ++k)
-        o[x][k] = cv::saturate_cast<uchar>(a * gain_[k] * c[x][k] + (1 - a) * o[x][k]);
+        o[x][k] = cv::saturate_cast<uchar>(a * c[x][k] + (1 - a) * o[x][k]);
     }
   }
   if (keep) held_.keep(r, held_colour_, held_alpha_);
@@ -253,7 +251,7 @@ void RenderStage::process(FrameRecord& frame) {
   const cv::Mat3b driver = frame.image;
   const bool face = frame.pose && !frame.texture.empty();
   cv::Mat3b panel;
-  if (frame.new_track) gain_ = {0, 0, 0};  // another shot's light: the colour match anew
+  if (frame.new_track) colour_.reset();  // another shot's light: the colour match anew
   if (face) {
     panel = params_.mode == OutputMode::face ? cv::Mat3b(driver.size(), params_.background)
                                              : driver.clone();

@@ -6,7 +6,8 @@
 // its texture coordinates, and there the stretched triangles show the mouth interior of
 // the photos with that expression.
 // Output modes: `face` — the puppet on a plain background; `composite` — the puppet's face
-// colour-matched to the driver's and blended in with feathered edges; `side-by-side` —
+// colour-matched to the driver's skin (src/render/colour_match.hpp) and blended in with
+// feathered edges, its rim only over the driver's skin; `side-by-side` —
 // driver | composite. Frames without a face follow the no-face policy (filters/no_face.hpp).
 #pragma once
 
@@ -15,6 +16,7 @@
 #include "filters/no_face.hpp"
 #include "filters/stage.hpp"
 #include "model/persona_model.hpp"
+#include "render/colour_match.hpp"
 #include "render/rasterizer.hpp"
 #include "texture/expression_texture.hpp"
 
@@ -30,7 +32,8 @@ struct RenderParams {
   cv::Vec3f mouth_colour{35, 30, 55};   ///< BGR of the mouth interior
   cv::Vec3b background{128, 128, 128};  ///< `face` mode
   double feather_px = 6;                ///< width of the composite's soft edge, output pixels
-  double colour_smoothing = 0.8;        ///< share of the previous frame's colour gains kept
+  ColourMatchParams colour;             ///< the composite's colour match
+  double skin_rim = 0.15;               ///< face widths of rim drawn over the driver's skin only
 
   /// [render] and [run] no_face, hold_max_s; `mode` is "face", "composite" or "side-by-side".
   static RenderParams from_config(const Config& cfg, const std::string& mode);
@@ -65,9 +68,11 @@ class RenderStage : public Stage {
   std::vector<cv::Vec3i> triangles_;
   cv::Mat4f
       texture_;  // the frame's texture over the grid (padded BGR), two rows of interior colour
-  cv::Vec3f gain_{0, 0, 0};  // colour match, per channel (0: not yet measured)
-  cv::Mat1b coverage16_;     // the feather's scratch: coverage in 16ths, eroded
-  cv::Mat1f soft_;           // the feathered alpha before its clamp to the coverage
+  ColourMatch colour_;
+  cv::Mat3f matched_;           // this frame's face, colour-matched
+  cv::Mat1b coverage16_;        // the feather's scratch: coverage in 16ths, eroded
+  cv::Mat1f soft_;              // the feathered alpha before its clamp to the coverage
+  cv::Mat1f depth_, rim_keep_;  // the rim: distance in from the coverage's edge, what is kept
   Rasterizer raster_;
   HeldFace held_;
   cv::Mat3f held_colour_;  // "hold": the composite's face layer, as blended

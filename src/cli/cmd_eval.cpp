@@ -12,6 +12,7 @@
 #include <optional>
 #include <set>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <tbb/enumerable_thread_specific.h>
@@ -35,6 +36,7 @@
 #include "eval/realism.hpp"
 #include "eval/requirements.hpp"
 #include "face/lip_mask.hpp"
+#include "filters/render.hpp"
 #include "io/media/video_reader.hpp"
 #include "io/model_file.hpp"
 
@@ -347,6 +349,24 @@ void evaluate(EvalOptions o) {
     photo_textures.push_back(p.texture), photo_visible.push_back(p.visible);
   const eval::HighlightReference highlights(photo_textures, photo_visible, mask, realism);
   counts.photos_highlight = highlights.photos_share();
+  // Baseline 1 is composited by the run's own render stage (its colour match and blend) at the
+  // reference's pose, and observed like the output: the margin is the texture's alone.
+  // Its mesh is the shape the reference is observed against, so that the observation takes
+  // each grid pixel back to itself.
+  PersonaModel baseline_shape;
+  baseline_shape.grid = S.grid;
+  baseline_shape.mean_depth = puppet_shape.shape.depth;
+  baseline_shape.mask = puppet_shape.shape.mask;
+  baseline_shape.mean_fiducials = puppet_shape.landmarks;
+  std::optional<RenderStage> baseline_render;
+  bool baseline_new_track = true;
+  if (counts.reference) {
+    baseline_render.emplace(baseline_shape, baseline_shape,
+                            RenderParams::from_config(cfg, "composite"));
+    baseline_render->configure(
+        {reference->info().width, reference->info().height, reference->info().fps});
+  }
+
   tbb::enumerable_thread_specific<FaceDetector> detectors([&] { return S.detector.clone(); });
   std::vector<eval::FrameRecord> records;
   std::vector<cv::Mat1b> output_identity, driver_class;
@@ -402,6 +422,7 @@ void evaluate(EvalOptions o) {
         }
       }
       if (oo) records.back().highlight = highlights.share(oo->texture, oo->frontal.visible);
+      baseline_new_track = baseline_new_track || !orf;
       if (orf && out.size() == ref.size()) {
         // The output seen through the reference's frontalization: the same face region.
         const cv::Mat1b where = mask & orf->frontal.visible;
@@ -409,10 +430,17 @@ void evaluate(EvalOptions o) {
         records.back().self = eval::fidelity(seen, orf->texture, where);
         records.back().mouth = eval::fidelity(
             seen, orf->texture, where & mouth_region(orf->frontal.fiducials, mask.size()));
+        FrameRecord base;
+        base.image = ref.clone();
+        base.new_track = std::exchange(baseline_new_track, false);
+        base.pose = orf->frontal.pose;
+        base.camera = orf->frontal.camera;
+        eval::baseline_texture(puppet.average_dense, puppet.mean_fiducials, orf->frontal.fiducials,
+                               S.tps_lambda)
+            .convertTo(base.texture, CV_32F);
+        baseline_render->process(base);
         records.back().baseline =
-            eval::fidelity(eval::baseline_texture(puppet.average_dense, puppet.mean_fiducials,
-                                                  orf->frontal.fiducials, S.tps_lambda),
-                           orf->texture, where);
+            eval::fidelity(eval::warp_to_grid(base.image, orf->frontal.map), orf->texture, where);
       }
     }
     progress.update("eval", static_cast<int>(records.size()), static_cast<int>(expected));

@@ -8,8 +8,10 @@
 #include <opencv2/imgproc.hpp>
 
 #include "config/config.hpp"
+#include "eval/realism.hpp"
 #include "face/grid_mesh.hpp"
 #include "face/landmarks.hpp"
+#include "face/skin_colour.hpp"
 #include "filters/render.hpp"
 #include "geometry/rigid_align.hpp"
 #include "io/model_file.hpp"
@@ -172,7 +174,8 @@ TEST_CASE("render: composite matches the puppet's colour to the driver's skin",
           "[integration][render]") {
   const PersonaModel& p = models().puppet;
   RenderParams rp = params(OutputMode::composite);
-  rp.colour_smoothing = 0;
+  rp.colour.smoothing = 0;
+  rp.colour.mode = ColourMode::gain;
   RenderStage stage(p, models().driver, rp);
   stage.configure({640, 480, 30});
   const cv::Vec3b skin(90, 140, 200);
@@ -201,6 +204,63 @@ TEST_CASE("render: composite matches the puppet's colour to the driver's skin",
     raw_error = std::max(raw_error, std::abs(raw[k] - skin[k]) / skin[k]);
   }
   CHECK(raw_error > 0.1);
+
+  // The local field (the default) takes the puppet's skin there to the driver's: its median
+  // colour within 2 CIEDE2000 units of the skin (the puppet alone is far from it).
+  RenderParams lp = params(OutputMode::composite);
+  lp.colour.smoothing = 0;
+  lp.colour.mode = ColourMode::local;
+  RenderStage local(p, models().driver, lp);
+  local.configure({640, 480, 30});
+  FrameRecord l = frame_record(cv::Mat3b(kFrame, skin));
+  local.process(l);
+  const cv::Mat3f lab = to_lab(l.image), lab_raw = to_lab(b.image);
+  const SkinColour face = SkinColour::of(lab, covered), face_raw = SkinColour::of(lab_raw, covered);
+  const cv::Vec3f target = to_lab(cv::Mat3b(1, 1, skin))(0, 0);
+  INFO("local " << face.centre << ", raw " << face_raw.centre << ", skin " << target);
+  CHECK(eval::ciede2000(cv::Vec3d(face.centre), cv::Vec3d(target)) < 2);
+  CHECK(eval::ciede2000(cv::Vec3d(face_raw.centre), cv::Vec3d(target)) > 10);
+}
+
+TEST_CASE("render: the face's rim is drawn over the driver's skin only, never its hair",
+          "[integration][render]") {
+  const PersonaModel& p = models().puppet;
+  const cv::Vec3b skin(90, 140, 200), hair(30, 30, 40);
+  const auto composite = [&](const cv::Mat3b& driver, double rim) {
+    RenderParams rp = params(OutputMode::composite);
+    rp.skin_rim = rim;
+    RenderStage stage(p, models().driver, rp);
+    stage.configure({640, 480, 30});
+    FrameRecord f = frame_record(driver);
+    stage.process(f);
+    return cv::Mat3b(f.image);
+  };
+  // Where the face is drawn over bare skin, and a driver whose hair covers its top eighth.
+  const cv::Mat3b bare(kFrame, skin);
+  cv::Mat1b drawn;
+  cv::inRange(composite(bare, 0.15), skin, skin, drawn);
+  drawn = ~drawn;
+  const cv::Rect box = cv::boundingRect(drawn);
+  REQUIRE(box.height > 100);
+  cv::Mat3b haired = bare.clone();
+  const cv::Rect band(0, 0, kFrame.width, box.y + box.height / 8);
+  haired(band).setTo(hair);
+  const cv::Mat3b with_rim = composite(haired, 0.15), without = composite(haired, 0);
+  // The hair where the face's rim would have covered it, away from the hairline (the skin
+  // map is smooth over a few pixels there): the driver's own, to the level.
+  cv::Mat1b covered_hair = drawn & [&] {
+    cv::Mat1b m(kFrame, uchar(0));
+    m(band).setTo(255);
+    return m;
+  }();
+  cv::erode(covered_hair, covered_hair, cv::getStructuringElement(cv::MORPH_RECT, {15, 15}));
+  REQUIRE(cv::countNonZero(covered_hair) > 300);
+  CHECK(cv::norm(with_rim, haired, cv::NORM_INF, covered_hair) <= 1);
+  CHECK(cv::norm(without, haired, cv::NORM_INF, covered_hair) > 20);
+  // The face itself is drawn: its middle is the puppet's, not the driver's skin.
+  const cv::Rect middle(box.x + box.width / 3, box.y + box.height / 3, box.width / 3,
+                        box.height / 3);
+  CHECK(cv::norm(with_rim(middle), haired(middle), cv::NORM_L1) / middle.area() > 10);
 }
 
 TEST_CASE("render: the mesh samples the texture only where the texture stage blends",
@@ -235,6 +295,7 @@ TEST_CASE("render: a frame without a face follows the no-face policy", "[integra
       RenderParams rp = params(mode);
       rp.no_face.policy = policy;
       rp.no_face.hold_max_s = 2 / 30.0;  // two frames at 30 fps
+      rp.skin_rim = 0;  // noise is no skin: the whole face is drawn opaque, its inside known
       RenderStage stage(p, models().driver, rp);
       stage.configure({640, 480, 30});
       FrameRecord with = frame_record(driver);
