@@ -184,7 +184,10 @@ void contact_sheet(const EvalOptions& o, const json& report, int tile_height,
                                  {"expression residual", per_frame(report, "residual"), true},
                                  {"pose error (deg)", per_frame(report, "pose_deg"), true},
                                  {"identity margin", per_frame(report, "identity_margin"), false},
-                                 {"self-reenactment SSIM", per_frame(report, "ssim"), false}};
+                                 {"self-reenactment SSIM", per_frame(report, "ssim"), false},
+                                 {"seam (output / driver)", per_frame(report, "seam"), true},
+                                 {"colour step (dE00)", per_frame(report, "colour_de"), true},
+                                 {"highlight share", per_frame(report, "highlight"), true}};
   std::map<int, std::pair<cv::Mat3b, cv::Mat3b>> frames;
   std::vector<std::vector<int>> picks;
   for (const auto& m : metrics) {
