@@ -45,7 +45,11 @@ RenderStage::RenderStage(const PersonaModel& puppet, const PersonaModel& driver,
     : puppet_(puppet),
       params_(params),
       to_driver_(puppet_to_driver(puppet, driver)),
-      colour_(params.colour),
+      colour_([&] {
+        ColourMatchParams c = params.colour;
+        c.skin_map = params.skin_rim > 0;  // the rim's only reader
+        return c;
+      }()),
       held_(params.no_face) {}
 
 namespace {

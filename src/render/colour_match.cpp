@@ -1,9 +1,12 @@
 #include "render/colour_match.hpp"
 
 #include <algorithm>
+#include <cassert>
 #include <cmath>
 #include <cstdint>
 #include <stdexcept>
+#include <utility>
+#include <vector>
 
 #include <opencv2/imgproc.hpp>
 
@@ -12,38 +15,65 @@
 namespace persona {
 namespace {
 
-// "local" works on the face at this width (px): its field is smooth at a tenth of it, and
-// the skin test per pixel needs no more.
+// The colour match works on the face at half this width or more (px): the skin test per
+// pixel needs no more, and CIELAB conversions cost some 20 ns a pixel.
 constexpr int kWorkWidth = 96;
+// Its local means are taken on a coarser grid, where the Gaussian spans this many cells: the
+// field is smooth at that scale, and a blur of 100 taps at the working scale costs milliseconds.
+constexpr double kCoarseSigma = 3;
 // The field is kept between frames on this grid over the face's box and its ring.
 constexpr int kFieldSize = 48;
 
-cv::Mat3f lab_of(const cv::Mat3f& bgr255) {
-  cv::Mat3f f, out;
-  bgr255.convertTo(f, CV_32F, 1 / 255.0);
-  cv::cvtColor(f, out, cv::COLOR_BGR2Lab);
-  return out;
+// Normalised convolution on a grid of `cells` x `cells` working pixels (which divide the
+// images): the weighted local mean of `values` (weights `w`) under a Gaussian of `sigma`
+// working pixels, and the blurred weight, which says how much of the neighbourhood was
+// measured.
+void local_mean(const cv::Mat3f& values, const cv::Mat1f& w, int cells, double sigma,
+                cv::Mat3f& mean, cv::Mat1f& weight) {
+  assert(values.cols % cells == 0 && values.rows % cells == 0);
+  // The cells' weighted sums and mean weights, in one pass.
+  const cv::Size coarse(values.cols / cells, values.rows / cells);
+  mean.create(coarse);
+  weight.create(coarse);
+  mean.setTo(cv::Scalar::all(0));
+  weight.setTo(0);
+  const float share = 1.f / static_cast<float>(cells * cells);
+  for (int y = 0; y < values.rows; ++y) {
+    cv::Vec3f* m = mean[y / cells];
+    float* n = weight[y / cells];
+    for (int x = 0; x < values.cols; ++x) {
+      m[x / cells] += values(y, x) * w(y, x);
+      n[x / cells] += share * w(y, x);
+    }
+  }
+  cv::GaussianBlur(mean, mean, {0, 0}, sigma / cells);
+  cv::GaussianBlur(weight, weight, {0, 0}, sigma / cells);
+  for (int y = 0; y < coarse.height; ++y)
+    for (int x = 0; x < coarse.width; ++x) mean(y, x) /= std::max(weight(y, x), 1e-6f) / share;
 }
 
-cv::Mat3f bgr255_of(const cv::Mat3f& lab) {
-  cv::Mat3f out;
-  cv::cvtColor(lab, out, cv::COLOR_Lab2BGR);
-  return out * 255;
+// `src` averaged over cells of k x k pixels (k a power of two that divides its size), into
+// `dst` (which may be a view): halved k's log2 times, each on OpenCV's vectorised 2x path.
+void cells_mean(const cv::Mat& src, int k, cv::OutputArray dst) {
+  assert(src.cols % k == 0 && src.rows % k == 0 && (k & (k - 1)) == 0);
+  cv::Mat level = src;
+  for (; k > 1; k /= 2) {
+    cv::Mat half;
+    cv::resize(level, half, level.size() / 2, 0, 0, cv::INTER_AREA);
+    level = half;
+  }
+  level.copyTo(dst);
 }
 
-// Normalised convolution: the weighted local mean of `values` (weights `w`), and the
-// blurred weight, which says how much of the neighbourhood was measured.
-void local_mean(const cv::Mat3f& values, const cv::Mat1f& w, double sigma, cv::Mat3f& mean,
-                cv::Mat1f& weight) {
-  cv::Mat3f premultiplied;
-  cv::Mat w3;
-  cv::merge(std::vector<cv::Mat>{w, w, w}, w3);
-  cv::multiply(values, w3, premultiplied);
-  cv::GaussianBlur(premultiplied, mean, {0, 0}, sigma);
-  cv::GaussianBlur(w, weight, {0, 0}, sigma);
-  cv::Mat1f safe = cv::max(weight, 1e-6f);
-  cv::merge(std::vector<cv::Mat>{safe, safe, safe}, w3);
-  cv::divide(mean, w3, mean);
+// A view of `size` on `buffer`, which grows (by a quarter more than asked) but never shrinks:
+// the face's box changes by a pixel from frame to frame, and a new buffer each time would
+// cost its pages' first touch.
+template <class T>
+cv::Mat_<T> view_of(cv::Mat_<T>& buffer, cv::Size size) {
+  if (buffer.cols < size.width || buffer.rows < size.height)
+    buffer.create(std::max(buffer.rows, size.height + size.height / 4),
+                  std::max(buffer.cols, size.width + size.width / 4));
+  return buffer(cv::Rect({0, 0}, size));
 }
 
 }  // namespace
@@ -66,20 +96,21 @@ void ColourMatch::apply(const cv::Mat3b& frame, const cv::Rect& box, const cv::M
                         cv::Mat3f& colour) {
   CV_Assert(coverage.size() == box.size() && colour.size() == box.size() &&
             (box & cv::Rect(0, 0, frame.cols, frame.rows)) == box);
-  // The working images are made from the face before its match.
-  const Working w = prepare(frame, box, coverage, colour);
+  // The working images are made from the face before its match ("gain" needs them only
+  // for the skin map).
+  if (params_.mode != ColourMode::gain || params_.skin_map) prepare(frame, box, coverage, colour);
   switch (params_.mode) {
     case ColourMode::gain:
       apply_gain(frame(box), coverage, colour);
       break;
     case ColourMode::rct:
-      apply_rct(frame(box), coverage, colour);
+      apply_rct(colour);
       break;
     case ColourMode::local:
-      apply_local(w, box, colour);
+      apply_local(colour);
       break;
   }
-  driver_skin_over(w, skin_);
+  if (params_.skin_map) driver_skin_over();
 }
 
 void ColourMatch::apply_gain(const cv::Mat3b& driver, const cv::Mat1f& coverage,
@@ -104,22 +135,14 @@ void ColourMatch::apply_gain(const cv::Mat3b& driver, const cv::Mat1f& coverage,
   colour.forEach([&](cv::Vec3f& c, const int*) { c = c.mul(g); });
 }
 
-void ColourMatch::apply_rct(const cv::Mat3b& driver, const cv::Mat1f& coverage, cv::Mat3f& colour) {
-  cv::Mat3f driver_f;
-  driver.convertTo(driver_f, CV_32F);
-  const cv::Mat3f ld = lab_of(driver_f), lp = lab_of(colour);
-  const cv::Mat1b covered = coverage >= 1;
-  const SkinColour skin_d = SkinColour::of(ld, covered, 2), skin_p = SkinColour::of(lp, covered, 2);
-  cv::Mat1b wd(covered.size(), uchar(0)), wp(covered.size(), uchar(0));
-  for (int y = 0; y < covered.rows; ++y)
-    for (int x = 0; x < covered.cols; ++x)
-      if (covered(y, x)) {
-        wd(y, x) = skin_d.contains(ld(y, x)) ? 255 : 0;
-        wp(y, x) = skin_p.contains(lp(y, x)) ? 255 : 0;
-      }
+void ColourMatch::apply_rct(cv::Mat3f& colour) {
+  // The statistics of both skins at the working scale, where the face fully covers.
+  const Working& w = work_;
+  const cv::Mat1b covered = w.cover >= 0.999f;
+  cv::Mat1b wd = (w.wd > 0) & covered, wp = w.wp > 0;
   cv::Scalar md, sd, mp, sp;
-  cv::meanStdDev(ld, md, sd, wd);
-  cv::meanStdDev(lp, mp, sp, wp);
+  cv::meanStdDev(w.driver, md, sd, wd);
+  cv::meanStdDev(w.puppet, mp, sp, wp);
   cv::Mat1f now(2, 3);
   for (int k = 0; k < 3; ++k) {
     const bool measured = cv::countNonZero(wd) > 0 && cv::countNonZero(wp) > 0 && sp[k] > 1e-3;
@@ -129,97 +152,123 @@ void ColourMatch::apply_rct(const cv::Mat3b& driver, const cv::Mat1f& coverage, 
   smooth(gain_, now);
   ready_ = true;
   const cv::Mat1f g = gain_;
-  cv::Mat3f out = lp;
-  out.forEach([&](cv::Vec3f& c, const int*) {
+  to_lab(colour, lab_);
+  lab_.forEach([&](cv::Vec3f& c, const int*) {
     for (int k = 0; k < 3; ++k) c[k] = g(0, k) * c[k] + g(1, k);
   });
-  colour = bgr255_of(out);
+  bgr_of_lab(lab_, colour);
 }
 
-ColourMatch::Working ColourMatch::prepare(const cv::Mat3b& frame, const cv::Rect& box,
-                                          const cv::Mat1f& coverage,
-                                          const cv::Mat3f& colour) const {
-  Working w;
-  // The box grown by the ring, where the driver's skin counts, and the scale it is read at.
+void ColourMatch::prepare(const cv::Mat3b& frame, const cv::Rect& box, const cv::Mat1f& coverage,
+                          const cv::Mat3f& colour) {
+  Working& w = work_;
+  // The box grown by the ring, where the driver's skin counts; it is read in cells of k x k
+  // pixels, k the least power of two that brings the box within the working width.
+  int k = 1;
+  while (box.width > k * kWorkWidth) k *= 2;
+  w.sigma = std::max(0.5, params_.sigma * box.width / k);
+  w.cells = std::max(1, static_cast<int>(w.sigma / kCoarseSigma));
   const int grow = cvRound(params_.ring * box.width);
   w.ring = cv::Rect(box.x - grow, box.y - grow, box.width + 2 * grow, box.height + 2 * grow) &
            cv::Rect(0, 0, frame.cols, frame.rows);
+  // Read in whole cells of the local means' grid too: the ring padded by its edge pixels.
+  const int whole = k * w.cells;
+  w.padded = cv::Size((w.ring.width + whole - 1) / whole * whole,
+                      (w.ring.height + whole - 1) / whole * whole);
   w.inner = box - w.ring.tl();
-  w.scale = std::min(1.0, double(kWorkWidth) / std::max(1, box.width));
-  const cv::Size work(std::max(1, cvRound(w.ring.width * w.scale)),
-                      std::max(1, cvRound(w.ring.height * w.scale)));
-  // The puppet's colour and coverage on the ring's rectangle, then all at the working scale.
-  cv::Mat3f puppet(w.ring.size(), cv::Vec3f(0, 0, 0));
-  cv::Mat1f cover(w.ring.size(), 0.f);
-  colour.copyTo(puppet(w.inner));
-  coverage.copyTo(cover(w.inner));
-  cv::Mat3f driver_f, puppet_w;
-  cv::Mat1f cover_w;
-  cv::Mat3b driver_w;
-  cv::resize(frame(w.ring), driver_w, work, 0, 0, cv::INTER_AREA);
-  cv::resize(puppet, puppet_w, work, 0, 0, cv::INTER_AREA);
-  cv::resize(cover, cover_w, work, 0, 0, cv::INTER_AREA);
-  driver_w.convertTo(driver_f, CV_32F);
-  // Premultiplied by coverage: unmultiply where the face covers the pixel.
-  for (int y = 0; y < work.height; ++y)
-    for (int x = 0; x < work.width; ++x)
-      if (cover_w(y, x) > 1e-3f) puppet_w(y, x) /= cover_w(y, x);
-  w.driver = lab_of(driver_f);
-  w.puppet = lab_of(puppet_w);
-  const cv::Mat1b covered = cover_w >= 0.999f;
-  w.driver_skin = SkinColour::of(w.driver, covered);
-  w.puppet_skin = SkinColour::of(w.puppet, covered);
+  w.scale = 1.0 / k;
+  const cv::Size work(w.padded.width / k, w.padded.height / k);
+  // The box's whole cells.
+  const auto cells_of = [k](int from, int length) {
+    const int first = (from + k - 1) / k;
+    return std::pair(first, std::max(0, (from + length) / k - first));
+  };
+  const auto [cx, cw] = cells_of(w.inner.x, w.inner.width);
+  const auto [cy, ch] = cells_of(w.inner.y, w.inner.height);
+  w.inner_work = cv::Rect(cx, cy, cw, ch) & cv::Rect({0, 0}, work);
+  // The driver over the ring, the puppet's colour and coverage over the box, at that scale.
+  cv::copyMakeBorder(frame(w.ring), w.driver_full, 0, w.padded.height - w.ring.height, 0,
+                     w.padded.width - w.ring.width, cv::BORDER_REPLICATE);
+  cells_mean(w.driver_full, k, w.driver_bgr);
+  to_lab_8bit(w.driver_bgr, w.driver);
+  w.cover.create(work);
+  w.cover.setTo(0);
+  w.puppet.create(work);
+  w.puppet.setTo(cv::Scalar::all(0));
+  if (!w.inner_work.empty()) {
+    const cv::Rect cells(w.inner_work.x * k - w.inner.x, w.inner_work.y * k - w.inner.y,
+                         w.inner_work.width * k, w.inner_work.height * k);
+    cv::Mat1f cover = w.cover(w.inner_work);
+    colour(cells).convertTo(w.puppet_full, CV_8U);
+    cells_mean(w.puppet_full, k, w.puppet_bgr);
+    cells_mean(coverage(cells), k, cover);
+    // The colour is zero where nothing covers: unmultiply where the face covers the pixel.
+    for (int y = 0; y < cover.rows; ++y)
+      for (int x = 0; x < cover.cols; ++x)
+        if (cover(y, x) > 1e-3f) {
+          cv::Vec3b& c = w.puppet_bgr(y, x);
+          for (int i = 0; i < 3; ++i) c[i] = cv::saturate_cast<uchar>(c[i] / cover(y, x));
+        }
+    cv::Mat3f lab = w.puppet(w.inner_work);
+    to_lab_8bit(w.puppet_bgr, lab);
+  }
+  const cv::Mat1b covered = w.cover >= 0.999f;
+  // Every other pixel each way: the medians of thousands of pixels are as good.
+  w.driver_skin = SkinColour::of(w.driver, covered, 2);
+  w.puppet_skin = SkinColour::of(w.puppet, covered, 2);
   // Weights: the driver's skin anywhere in the ring, the puppet's skin where it fully covers.
-  w.wd = cv::Mat1f(work, 0.f);
-  w.wp = cv::Mat1f(work, 0.f);
+  w.wd.create(work);
+  w.wp.create(work);
   for (int y = 0; y < work.height; ++y)
     for (int x = 0; x < work.width; ++x) {
-      if (w.driver_skin.contains(w.driver(y, x))) w.wd(y, x) = 1;
-      if (covered(y, x) && w.puppet_skin.contains(w.puppet(y, x))) w.wp(y, x) = 1;
+      w.wd(y, x) = w.driver_skin.contains(w.driver(y, x)) ? 1.f : 0.f;
+      w.wp(y, x) = covered(y, x) && w.puppet_skin.contains(w.puppet(y, x)) ? 1.f : 0.f;
     }
-  return w;
 }
 
-void ColourMatch::apply_local(const Working& w, const cv::Rect& box, cv::Mat3f& colour) {
-  const cv::Size work = w.wd.size();
-  const double sigma = std::max(0.5, params_.sigma * box.width * w.scale);
+void ColourMatch::apply_local(cv::Mat3f& colour) {
+  const Working& w = work_;
   cv::Mat3f md, mp;
   cv::Mat1f nd, np;
-  local_mean(w.driver, w.wd, sigma, md, nd);
-  local_mean(w.puppet, w.wp, sigma, mp, np);
+  local_mean(w.driver, w.wd, w.cells, w.sigma, md, nd);
+  local_mean(w.puppet, w.wp, w.cells, w.sigma, mp, np);
   // The offset where both were measured; elsewhere that of the skins' medians, so a face
   // whose surroundings show no skin still matches as a whole.
   const cv::Vec3f global = w.driver_skin.centre - w.puppet_skin.centre;
   const bool any = w.driver_skin.spread[0] > 0 && w.puppet_skin.spread[0] > 0;
-  cv::Mat3f target(work);
-  for (int y = 0; y < work.height; ++y)
-    for (int x = 0; x < work.width; ++x) {
+  cv::Mat3f target(md.size());
+  for (int y = 0; y < md.rows; ++y)
+    for (int x = 0; x < md.cols; ++x) {
       const float trust = std::min(1.f, std::min(nd(y, x), np(y, x)) / 0.25f);
       const cv::Vec3f offset =
           any ? trust * (md(y, x) - mp(y, x)) + (1 - trust) * global : cv::Vec3f(0, 0, 0);
       target(y, x) = mp(y, x) + offset;
     }
   // As a smooth per-channel gain in BGR: the local mean's colour moved, the detail kept.
-  const cv::Mat3f from = bgr255_of(mp), to = bgr255_of(target);
-  cv::Mat3f gain(work);
-  for (int y = 0; y < work.height; ++y)
-    for (int x = 0; x < work.width; ++x)
+  cv::Mat3f from, to;
+  bgr_of_lab(mp, from);
+  bgr_of_lab(target, to);
+  cv::Mat3f gain(md.size());
+  for (int y = 0; y < md.rows; ++y)
+    for (int x = 0; x < md.cols; ++x)
       for (int k = 0; k < 3; ++k)
         gain(y, x)[k] = std::clamp(to(y, x)[k] / std::max(from(y, x)[k], 1.f), 0.25f, 4.f);
   cv::Mat3f field;
-  cv::resize(gain, field, {kFieldSize, kFieldSize}, 0, 0, cv::INTER_AREA);
+  cv::resize(gain, field, {kFieldSize, kFieldSize}, 0, 0, cv::INTER_LINEAR);
   smooth(field_, field);
   ready_ = true;
-  cv::Mat3f full;
-  cv::resize(field_, full, w.ring.size(), 0, 0, cv::INTER_LINEAR);
-  colour = colour.mul(full(w.inner));
+  cv::Mat3f full = view_of(upsampled_, w.padded);
+  cv::resize(field_, full, full.size(), 0, 0, cv::INTER_LINEAR);
+  cv::multiply(colour, full(w.inner), colour);
 }
 
-void ColourMatch::driver_skin_over(const Working& w, cv::Mat1f& skin) const {
-  cv::Mat1f soft, full;
+void ColourMatch::driver_skin_over() {
+  const Working& w = work_;
+  cv::Mat1f soft;
   cv::GaussianBlur(w.wd, soft, {0, 0}, 1.0);
-  cv::resize(soft, full, w.ring.size(), 0, 0, cv::INTER_LINEAR);
-  full(w.inner).copyTo(skin);
+  cv::Mat1f full = view_of(skin_full_, w.padded);
+  cv::resize(soft, full, full.size(), 0, 0, cv::INTER_LINEAR);
+  skin_ = full(w.inner);
 }
 
 }  // namespace persona

@@ -29,6 +29,7 @@ struct ColourMatchParams {
   double sigma = 0.12;     ///< "local": the field's scale, in face-box widths
   double ring = 0.15;      ///< "local": the ring of driver skin around the face, in widths
   double smoothing = 0.8;  ///< share of the previous frame's match kept
+  bool skin_map = true;    ///< make driver_skin() (the composite's rim needs it)
   static ColourMode mode_of(const std::string& name);  ///< throws on an unknown name
 };
 
@@ -41,33 +42,44 @@ class ColourMatch {
   /// to `frame`'s skin, in place.
   void apply(const cv::Mat3b& frame, const cv::Rect& box, const cv::Mat1f& coverage,
              cv::Mat3f& colour);
-  /// Where the last frame showed the driver's skin over the box (0-1, smooth): the blend
-  /// keeps the frame's hair, glasses and background at the face's rim.
+  /// Where the last frame showed the driver's skin over the box (0-1, smooth; with
+  /// `skin_map` only): the blend keeps the frame's hair, glasses and background at the rim.
   const cv::Mat1f& driver_skin() const { return skin_; }
 
  private:
-  // Both faces at a working scale over the box and its ring, in CIELAB, with their skins.
+  // Both faces at a working scale over the box and its ring, in CIELAB, with their skins;
+  // kept between frames so that its buffers are reused.
   struct Working {
     cv::Rect ring, inner;  // the ring's rectangle in the frame; the box inside it
+    cv::Size padded;       // the ring padded to whole cells
+    cv::Rect inner_work;   // the box at the working scale
     double scale = 1;      // working pixels per frame pixel
+    double sigma = 1;      // "local": the field's Gaussian, in working pixels
+    int cells = 1;         // "local": working pixels per cell of its local means, each way
+    cv::Mat3b driver_full, driver_bgr, puppet_full, puppet_bgr;
+    cv::Mat1f cover;
     cv::Mat3f driver, puppet;
     SkinColour driver_skin, puppet_skin;
     cv::Mat1f wd, wp;  // 1 where each shows its skin (the puppet: where it fully covers)
   };
-  Working prepare(const cv::Mat3b& frame, const cv::Rect& box, const cv::Mat1f& coverage,
-                  const cv::Mat3f& colour) const;
+  void prepare(const cv::Mat3b& frame, const cv::Rect& box, const cv::Mat1f& coverage,
+               const cv::Mat3f& colour);
   void apply_gain(const cv::Mat3b& driver, const cv::Mat1f& coverage, cv::Mat3f& colour);
-  void apply_rct(const cv::Mat3b& driver, const cv::Mat1f& coverage, cv::Mat3f& colour);
-  void apply_local(const Working& w, const cv::Rect& box, cv::Mat3f& colour);
-  void driver_skin_over(const Working& w, cv::Mat1f& skin) const;
+  void apply_rct(cv::Mat3f& colour);
+  void apply_local(cv::Mat3f& colour);
+  void driver_skin_over();
   /// The running state blended with this frame's (or set, on the first frame).
   void smooth(cv::Mat& state, const cv::Mat& now);
 
   ColourMatchParams params_;
   bool ready_ = false;
-  cv::Mat gain_;   // "gain": 1x3 per channel; "rct": 2x3 (scale, offset) per Lab channel
-  cv::Mat field_;  // "local": the BGR gain field on a grid over the face's box and ring
-  cv::Mat1f skin_;
+  Working work_;
+  cv::Mat gain_;         // "gain": 1x3 per channel; "rct": 2x3 (scale, offset) per Lab channel
+  cv::Mat field_;        // "local": the BGR gain field on a grid over the face's box and ring
+  cv::Mat1f skin_;       // a view on skin_full_
+  cv::Mat1f skin_full_;  // the skin map over the padded ring (grows, never shrinks)
+  cv::Mat3f upsampled_;  // "local": the field over it (likewise)
+  cv::Mat3f lab_;        // "rct": the face in CIELAB
 };
 
 }  // namespace persona

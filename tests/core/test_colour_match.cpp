@@ -170,3 +170,52 @@ TEST_CASE("colour match: every mode follows the light over time, and starts afre
     CHECK((bright - moved) == Approx(0.2 * (bright - fresh)).epsilon(0.1));
   }
 }
+
+TEST_CASE("colour match: a face at the frame's corner, its ring cut off, is matched too",
+          "[render][colour]") {
+  // The frame ends at the box's right and bottom edges: the ring is there only on two sides,
+  // and the working grid's cells overhang the frame.
+  Scene s = scene();
+  s.frame = s.frame(cv::Rect({0, 0}, kBox.br())).clone();
+  for (const ColourMode mode : {ColourMode::gain, ColourMode::rct, ColourMode::local}) {
+    ColourMatchParams p;
+    p.mode = mode;
+    ColourMatch match(p);
+    cv::Mat3f face = s.face.clone();
+    match.apply(s.frame, kBox, s.coverage, face);
+    CHECK(match.driver_skin().size() == kBox.size());
+    if (mode != ColourMode::local) continue;
+    const auto e = local_errors(s, face);
+    INFO("CIEDE2000 95 %: " << at_share(e, 0.95));
+    CHECK(at_share(e, 0.95) < 2);
+  }
+}
+
+TEST_CASE("colour match: the 8-bit CIELAB conversion is the float one to 8-bit precision",
+          "[render][colour]") {
+  // Every 5th level of each channel: 52^3 colours.
+  cv::Mat3b bgr(52 * 52, 52);
+  for (int i = 0; i < bgr.rows; ++i)
+    for (int j = 0; j < bgr.cols; ++j)
+      bgr(i, j) = cv::Vec3b(static_cast<uchar>(5 * j), static_cast<uchar>(5 * (i % 52)),
+                            static_cast<uchar>(5 * (i / 52)));
+  cv::Mat3f exact, quick;
+  to_lab(bgr, exact);
+  to_lab_8bit(bgr, quick);
+  double worst[3] = {0, 0, 0}, mean[3] = {0, 0, 0};
+  for (int i = 0; i < bgr.rows; ++i)
+    for (int j = 0; j < bgr.cols; ++j)
+      for (int k = 0; k < 3; ++k) {
+        const double e = std::abs(exact(i, j)[k] - quick(i, j)[k]);
+        worst[k] = std::max(worst[k], e);
+        mean[k] += e / double(bgr.total());
+      }
+  INFO("worst L " << worst[0] << ", a " << worst[1] << ", b " << worst[2] << "; mean " << mean[0]
+                  << ", " << mean[1] << ", " << mean[2]);
+  // As skin_colour.hpp states: a step (100/255 in L, 1 in a and b) and OpenCV's fixed-point
+  // rounding, up to 0.6 in L and 2.5 in a and b at worst.
+  CHECK(worst[0] < 0.6);
+  CHECK(worst[1] < 2.5);
+  CHECK(worst[2] < 2.5);
+  for (const double m : mean) CHECK(m < 0.5);
+}

@@ -21,6 +21,7 @@
 #include "io/media/video_reader.hpp"
 #include "math/rof.hpp"
 #include "math/tps.hpp"
+#include "render/colour_match.hpp"
 #include "transfer/deformation_transfer.hpp"
 
 using namespace persona;
@@ -251,6 +252,31 @@ void BM_FaceSearch(benchmark::State& state) {
   if (steps > 0) state.counters["longest_ms"] = longest / static_cast<double>(state.iterations());
 }
 BENCHMARK(BM_FaceSearch)->Arg(0)->Arg(1)->Arg(3)->Unit(benchmark::kMillisecond);
+
+// The composite's colour match (src/render/colour_match.hpp) on the driver sample's first
+// frame, a face of 240 x 280 px there: arg 0 gain, 1 rct, 2 local (with the driver's skin
+// map the rim reads).
+void BM_ColourMatch(benchmark::State& state) {
+  io::VideoReader reader(std::string(PERSONA_SAMPLES_DIR) + "/aoc/aoc.mp4");
+  cv::Mat3b frame;
+  reader.read(frame);
+  const cv::Rect box(136, 100, 240, 280);
+  cv::Mat1f coverage(box.size(), 0.f);
+  cv::ellipse(coverage, {120, 140}, {110, 135}, 0, 0, 360, 1.f, cv::FILLED, cv::LINE_AA);
+  cv::Mat3f puppet;
+  frame(box).convertTo(puppet, CV_32F);
+  puppet = puppet.mul(cv::Scalar(0.8, 0.9, 1.25));  // another skin: a known cast
+  ColourMatchParams params;
+  params.mode = static_cast<ColourMode>(state.range(0));
+  ColourMatch match(params);
+  cv::Mat3f colour;
+  for (auto _ : state) {
+    puppet.copyTo(colour);
+    match.apply(frame, box, coverage, colour);
+    benchmark::DoNotOptimize(match.driver_skin().data);
+  }
+}
+BENCHMARK(BM_ColourMatch)->Arg(0)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond);
 
 }  // namespace
 
