@@ -43,19 +43,6 @@ void to_lab(const cv::Mat& bgr, cv::Mat3f& lab) {
   cv::cvtColor(f, lab, cv::COLOR_BGR2Lab);
 }
 
-void to_lab_8bit(const cv::Mat& bgr, cv::Mat3f& lab) {
-  CV_Assert(bgr.type() == CV_8UC3 || bgr.type() == CV_32FC3);
-  cv::Mat3b bgr8 = bgr, lab8;
-  if (bgr.type() == CV_32FC3) bgr.convertTo(bgr8, CV_8U);
-  cv::cvtColor(bgr8, lab8, cv::COLOR_BGR2Lab);
-  lab.create(bgr.size());
-  for (int y = 0; y < lab.rows; ++y)
-    for (int x = 0; x < lab.cols; ++x) {
-      const cv::Vec3b c = lab8(y, x);
-      lab(y, x) = {c[0] * (100.f / 255), c[1] - 128.f, c[2] - 128.f};
-    }
-}
-
 void bgr_of_lab(const cv::Mat3f& lab, cv::Mat3f& bgr) {
   cv::cvtColor(lab, bgr, cv::COLOR_Lab2BGR);
   bgr *= 255;

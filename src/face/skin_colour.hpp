@@ -30,10 +30,6 @@ inline cv::Mat3f to_lab(const cv::Mat& bgr) {
   to_lab(bgr, lab);
   return lab;
 }
-/// The same through OpenCV's table-driven 8-bit conversion, 1.6 times as quick: L in steps
-/// of 0.4, a and b of 1, off by up to 0.6 in L and 2.5 in a and b (test_colour_match). For
-/// working images, where the mean of many pixels counts.
-void to_lab_8bit(const cv::Mat& bgr, cv::Mat3f& lab);
 /// CIELAB float back to BGR float, 0-255, into `bgr`.
 void bgr_of_lab(const cv::Mat3f& lab, cv::Mat3f& bgr);
 

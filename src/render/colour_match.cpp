@@ -16,13 +16,48 @@ namespace persona {
 namespace {
 
 // The colour match works on the face at half this width or more (px): the skin test per
-// pixel needs no more, and CIELAB conversions cost some 20 ns a pixel.
+// pixel needs no more, and CIELAB conversions cost some 20 ns a pixel. (OpenCV's 8-bit
+// conversion is quicker, but its rounding moved the means: clip03's self-reenactment
+// lost 0.4 dB.)
 constexpr int kWorkWidth = 96;
 // Its local means are taken on a coarser grid, where the Gaussian spans this many cells: the
 // field is smooth at that scale, and a blur of 100 taps at the working scale costs milliseconds.
 constexpr double kCoarseSigma = 3;
 // The field is kept between frames on this grid over the face's box and its ring.
 constexpr int kFieldSize = 48;
+
+// "local" moves the luma by a gain, linearly up to a knee this share of the way from the
+// target to white, and rolls off above it what would pass white: the puppet's highlights
+// under a paler driver's skin stay highlights instead of clipping to white patches.
+constexpr float kLinearShare = 0.5f;
+
+// Gamma-encoded luma and colour differences (BT.601, zero-centred): the chroma of a colour
+// and of its scaled copy are in proportion to their luma.
+struct Luma {
+  float y, cr, cb;
+};
+Luma luma_of(const cv::Vec3f& bgr) {
+  const float y = 0.114f * bgr[0] + 0.587f * bgr[1] + 0.299f * bgr[2];
+  return {y, 0.713f * (bgr[2] - y), 0.564f * (bgr[0] - y)};
+}
+
+// One pixel under the field's (luma gain, chroma shift per unit luma (cr, cb), knee): the
+// luma scaled and, where the gain would take it past white, the range from the knee to
+// there rolled into the range from the knee to white (slope 1 at the knee); its chroma per
+// unit luma shifted. Black stays black, the local mean goes to the target exactly, and a
+// gain of 1 or less changes nothing but the colour.
+cv::Vec3f transferred(const cv::Vec3f& bgr, const cv::Vec4f& t) {
+  const Luma l = luma_of(bgr);
+  float y = t[0] * l.y;
+  const float knee = t[3], headroom = 255 - knee, over = 255 * t[0] - knee;
+  if (y > knee && over > headroom) {
+    const float d = y - knee;
+    y = knee + d / (1 + d * (1 / headroom - 1 / over));
+  }
+  const float per = 1 / std::max(l.y, 1.f);
+  const float cr = y * (l.cr * per + t[1]), cb = y * (l.cb * per + t[2]);
+  return {y + 1.773f * cb, y - 0.714f * cr - 0.344f * cb, y + 1.403f * cr};
+}
 
 // Normalised convolution on a grid of `cells` x `cells` working pixels (which divide the
 // images): the weighted local mean of `values` (weights `w`) under a Gaussian of `sigma`
@@ -190,7 +225,7 @@ void ColourMatch::prepare(const cv::Mat3b& frame, const cv::Rect& box, const cv:
   cv::copyMakeBorder(frame(w.ring), w.driver_full, 0, w.padded.height - w.ring.height, 0,
                      w.padded.width - w.ring.width, cv::BORDER_REPLICATE);
   cells_mean(w.driver_full, k, w.driver_bgr);
-  to_lab_8bit(w.driver_bgr, w.driver);
+  to_lab(w.driver_bgr, w.driver);
   w.cover.create(work);
   w.cover.setTo(0);
   w.puppet.create(work);
@@ -210,7 +245,7 @@ void ColourMatch::prepare(const cv::Mat3b& frame, const cv::Rect& box, const cv:
           for (int i = 0; i < 3; ++i) c[i] = cv::saturate_cast<uchar>(c[i] / cover(y, x));
         }
     cv::Mat3f lab = w.puppet(w.inner_work);
-    to_lab_8bit(w.puppet_bgr, lab);
+    to_lab(w.puppet_bgr, lab);
   }
   const cv::Mat1b covered = w.cover >= 0.999f;
   // Every other pixel each way: the medians of thousands of pixels are as good.
@@ -244,28 +279,40 @@ void ColourMatch::apply_local(cv::Mat3f& colour) {
           any ? trust * (md(y, x) - mp(y, x)) + (1 - trust) * global : cv::Vec3f(0, 0, 0);
       target(y, x) = mp(y, x) + offset;
     }
-  // As a smooth per-channel gain in BGR: the local mean's colour moved, the detail kept.
+  // As a field of (luma gain, two chroma shifts, knee): the local mean's colour moved, the
+  // detail kept (src/render/colour_match.hpp).
   cv::Mat3f from, to;
   bgr_of_lab(mp, from);
   bgr_of_lab(target, to);
-  cv::Mat3f gain(md.size());
+  cv::Mat4f transfer(md.size());
   for (int y = 0; y < md.rows; ++y)
-    for (int x = 0; x < md.cols; ++x)
-      for (int k = 0; k < 3; ++k)
-        gain(y, x)[k] = std::clamp(to(y, x)[k] / std::max(from(y, x)[k], 1.f), 0.25f, 4.f);
-  cv::Mat3f field;
-  cv::resize(gain, field, {kFieldSize, kFieldSize}, 0, 0, cv::INTER_LINEAR);
+    for (int x = 0; x < md.cols; ++x) {
+      const Luma f = luma_of(from(y, x)), t = luma_of(to(y, x));
+      const float yf = std::max(f.y, 1.f), yt = std::max(t.y, 1.f);
+      transfer(y, x) = {std::clamp(yt / yf, 0.25f, 4.f), t.cr / yt - f.cr / yf,
+                        t.cb / yt - f.cb / yf, std::min(250.f, yt + kLinearShare * (255 - yt))};
+    }
+  cv::Mat4f field;
+  cv::resize(transfer, field, {kFieldSize, kFieldSize}, 0, 0, cv::INTER_LINEAR);
   smooth(field_, field);
   ready_ = true;
-  cv::Mat3f full = view_of(upsampled_, w.padded);
+  cv::Mat4f full = view_of(upsampled_, w.padded);
   cv::resize(field_, full, full.size(), 0, 0, cv::INTER_LINEAR);
-  cv::multiply(colour, full(w.inner), colour);
+  for (int y = 0; y < colour.rows; ++y) {
+    cv::Vec3f* c = colour[y];
+    const cv::Vec4f* t = full[w.inner.y + y] + w.inner.x;
+    for (int x = 0; x < colour.cols; ++x) c[x] = transferred(c[x], t[x]);
+  }
 }
 
 void ColourMatch::driver_skin_over() {
   const Working& w = work_;
+  // Smoothed over a working pixel (k frame pixels), then its tails cut: the edge stays where
+  // the skin test put it, and hair a few working pixels away from it is the frame's own.
   cv::Mat1f soft;
   cv::GaussianBlur(w.wd, soft, {0, 0}, 1.0);
+  soft = (soft - 0.25) * 2;
+  soft = cv::min(cv::max(soft, 0.f), 1.f);
   cv::Mat1f full = view_of(skin_full_, w.padded);
   cv::resize(soft, full, full.size(), 0, 0, cv::INTER_LINEAR);
   skin_ = full(w.inner);

@@ -9,7 +9,10 @@
 //           driver's skin counts under the face and in a ring around it (temples, jaw, neck);
 //           hair, beard, glasses and shadow fall outside its colour (src/face/skin_colour.hpp),
 //           and so do the puppet's eyes, brows and lips. Detail finer than sigma stays the
-//           puppet's: its wrinkles and creases, under the driver's light and colour.
+//           puppet's: its wrinkles and creases, under the driver's light and colour. It is
+//           applied as a gain on luma (black stays black, dark brows dark) with a shoulder
+//           above the target (a puppet's sheen under a paler driver's light does not clip to
+//           white), and a shift of chroma per unit luma (highlights keep the skin's hue).
 // Every mode is smoothed over time (the share `smoothing` of the last frame's kept); the
 // local field lives on a small grid over the face's box, so it moves with the face.
 #pragma once
@@ -75,10 +78,10 @@ class ColourMatch {
   bool ready_ = false;
   Working work_;
   cv::Mat gain_;         // "gain": 1x3 per channel; "rct": 2x3 (scale, offset) per Lab channel
-  cv::Mat field_;        // "local": the BGR gain field on a grid over the face's box and ring
+  cv::Mat field_;        // "local": the transfer field on a grid over the face's box and ring
   cv::Mat1f skin_;       // a view on skin_full_
   cv::Mat1f skin_full_;  // the skin map over the padded ring (grows, never shrinks)
-  cv::Mat3f upsampled_;  // "local": the field over it (likewise)
+  cv::Mat4f upsampled_;  // "local": the field over it (likewise)
   cv::Mat3f lab_;        // "rct": the face in CIELAB
 };
 

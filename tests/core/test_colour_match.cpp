@@ -191,31 +191,50 @@ TEST_CASE("colour match: a face at the frame's corner, its ring cut off, is matc
   }
 }
 
-TEST_CASE("colour match: the 8-bit CIELAB conversion is the float one to 8-bit precision",
+TEST_CASE("colour match: a dark puppet's sheen under a pale driver stays a tinted highlight",
           "[render][colour]") {
-  // Every 5th level of each channel: 52^3 colours.
-  cv::Mat3b bgr(52 * 52, 52);
-  for (int i = 0; i < bgr.rows; ++i)
-    for (int j = 0; j < bgr.cols; ++j)
-      bgr(i, j) = cv::Vec3b(static_cast<uchar>(5 * j), static_cast<uchar>(5 * (i % 52)),
-                            static_cast<uchar>(5 * (i / 52)));
-  cv::Mat3f exact, quick;
-  to_lab(bgr, exact);
-  to_lab_8bit(bgr, quick);
-  double worst[3] = {0, 0, 0}, mean[3] = {0, 0, 0};
-  for (int i = 0; i < bgr.rows; ++i)
-    for (int j = 0; j < bgr.cols; ++j)
-      for (int k = 0; k < 3; ++k) {
-        const double e = std::abs(exact(i, j)[k] - quick(i, j)[k]);
-        worst[k] = std::max(worst[k], e);
-        mean[k] += e / double(bgr.total());
+  // The puppet's dark skin with a sheen (1.6 times as bright) on the forehead, the driver's
+  // pale skin under a flat light: the match more than doubles the skin's luma. A gain would
+  // clip the sheen to white in every channel; the local transfer rolls it off below white,
+  // with the skin's hue, still brighter than the skin around it.
+  Scene s = scene();
+  skin(kFrame, {190, 205, 235}, 1, 1.0, 1.0).convertTo(s.frame, CV_8U);
+  cv::Mat1b sheen(kBox.size(), uchar(0));
+  cv::ellipse(sheen, {60, 30}, {18, 8}, 0, 0, 360, 255, cv::FILLED);
+  sheen &= s.skin;
+  s.face.setTo(cv::Vec3f(128, 136, 168), sheen);
+  cv::Mat1b around;
+  cv::dilate(sheen, around, cv::getStructuringElement(cv::MORPH_ELLIPSE, {25, 25}));
+  around &= s.skin & ~sheen;
+  const auto matched = [&](ColourMode mode) {
+    ColourMatchParams p;
+    p.mode = mode;
+    ColourMatch match(p);
+    cv::Mat3f face = s.face.clone();
+    match.apply(s.frame, kBox, s.coverage, face);
+    cv::Mat3b face8;
+    face.convertTo(face8, CV_8U);
+    return face8;
+  };
+  const auto white_share = [&](const cv::Mat3b& face) {
+    int white = 0;
+    for (int y = 0; y < face.rows; ++y)
+      for (int x = 0; x < face.cols; ++x) {
+        const cv::Vec3b c = face(y, x);
+        white += sheen(y, x) && c[0] >= 250 && c[1] >= 250 && c[2] >= 250;
       }
-  INFO("worst L " << worst[0] << ", a " << worst[1] << ", b " << worst[2] << "; mean " << mean[0]
-                  << ", " << mean[1] << ", " << mean[2]);
-  // As skin_colour.hpp states: a step (100/255 in L, 1 in a and b) and OpenCV's fixed-point
-  // rounding, up to 0.6 in L and 2.5 in a and b at worst.
-  CHECK(worst[0] < 0.6);
-  CHECK(worst[1] < 2.5);
-  CHECK(worst[2] < 2.5);
-  for (const double m : mean) CHECK(m < 0.5);
+    return double(white) / cv::countNonZero(sheen);
+  };
+  const cv::Mat3b local = matched(ColourMode::local), gain = matched(ColourMode::gain);
+  const cv::Mat3f lab = to_lab(local);
+  const cv::Scalar at_sheen = cv::mean(lab, sheen), at_skin = cv::mean(lab, around);
+  const double chroma_sheen = std::hypot(at_sheen[1], at_sheen[2]),
+               chroma_skin = std::hypot(at_skin[1], at_skin[2]);
+  INFO("white: local " << white_share(local) << ", gain " << white_share(gain) << "; L sheen "
+                       << at_sheen[0] << " skin " << at_skin[0] << "; chroma sheen " << chroma_sheen
+                       << " skin " << chroma_skin);
+  CHECK(white_share(gain) > 0.9);
+  CHECK(white_share(local) < 0.05);
+  CHECK(at_sheen[0] > at_skin[0] + 3);
+  CHECK(chroma_sheen > 0.5 * chroma_skin);
 }
