@@ -178,9 +178,10 @@ void ColourMatch::apply_rct(cv::Mat3f& colour) {
   cv::Scalar md, sd, mp, sp;
   cv::meanStdDev(w.driver, md, sd, wd);
   cv::meanStdDev(w.puppet, mp, sp, wp);
+  const bool both = cv::countNonZero(wd) > 0 && cv::countNonZero(wp) > 0;
   cv::Mat1f now(2, 3);
   for (int k = 0; k < 3; ++k) {
-    const bool measured = cv::countNonZero(wd) > 0 && cv::countNonZero(wp) > 0 && sp[k] > 1e-3;
+    const bool measured = both && sp[k] > 1e-3;
     now(0, k) = measured ? static_cast<float>(std::clamp(sd[k] / sp[k], 0.5, 2.0)) : 1.f;
     now(1, k) = measured ? static_cast<float>(md[k] - now(0, k) * mp[k]) : 0.f;
   }
@@ -211,7 +212,6 @@ void ColourMatch::prepare(const cv::Mat3b& frame, const cv::Rect& box, const cv:
   w.padded = cv::Size((w.ring.width + whole - 1) / whole * whole,
                       (w.ring.height + whole - 1) / whole * whole);
   w.inner = box - w.ring.tl();
-  w.scale = 1.0 / k;
   const cv::Size work(w.padded.width / k, w.padded.height / k);
   // The box's whole cells.
   const auto cells_of = [k](int from, int length) {

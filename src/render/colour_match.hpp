@@ -56,7 +56,6 @@ class ColourMatch {
     cv::Rect ring, inner;  // the ring's rectangle in the frame; the box inside it
     cv::Size padded;       // the ring padded to whole cells
     cv::Rect inner_work;   // the box at the working scale
-    double scale = 1;      // working pixels per frame pixel
     double sigma = 1;      // "local": the field's Gaussian, in working pixels
     int cells = 1;         // "local": working pixels per cell of its local means, each way
     cv::Mat3b driver_full, driver_bgr, puppet_full, puppet_bgr;
