@@ -13,6 +13,7 @@
 #include <opencv2/core.hpp>
 
 #include "geometry/pose.hpp"
+#include "texture/lighting.hpp"
 
 namespace persona {
 
@@ -33,6 +34,8 @@ struct FrameRecord {
   Camera camera;             // pose: the camera assumed for the frame
   cv::Mat3f driver_delta;    // driver_flow: 3-D translation field on the driver mesh (cm)
   std::vector<cv::Point2f> driver_fiducials;  // driver_flow: the 49 fiducials on the driver grid
+  // driver_flow: the frame's light (texture/lighting.hpp), if it could be fitted
+  std::optional<Illumination> driver_light;
   cv::Mat3f puppet_displacement;  // transfer: displacement of the puppet's mean mesh (cm)
   // transfer: its roughness over the driver's (transfer/roughness.hpp); NaN: no face
   double roughness = std::numeric_limits<double>::quiet_NaN();

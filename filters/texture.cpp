@@ -24,7 +24,8 @@ void TextureStage::process(FrameRecord& frame) {
   }
   if (frame.new_track) texture_.reset();
   const auto target = target_fiducials(puppet_rest_, frame.driver_fiducials, driver_mean_);
-  frame.texture = texture_.synthesize(target);  // kept while the frame holds them
+  // Kept while the frame holds them.
+  frame.texture = texture_.synthesize(target, frame.driver_light);
   frame.texture_uv = texture_.texture_coordinates();
 }
 

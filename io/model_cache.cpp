@@ -51,7 +51,8 @@ std::filesystem::path driver_cache_path(const std::string& input, const Config& 
   // run tracks, transfers, draws or encodes leaves the driver's model as it was. Every other
   // table counts (a table added later counts until it is listed here).
   const std::string params = cfg.to_toml({"run", "encode", "v4l2", "bench", "eval", "track", "pose",
-                                          "driver_flow", "transfer", "render"});
+                                          "driver_flow", "transfer", "lighting", "relight",
+                                          "render"});
   if (std::filesystem::is_regular_file(input))
     return cache_dir() / ("driver-" + content_key(input, params) + ".persona");
   const uLong name = crc32(0, reinterpret_cast<const Bytef*>(input.data()), input.size());

@@ -56,7 +56,7 @@ constexpr double kPaperMeshMs = 200, kPaperRofMs = 130, kPaperTextureMs = 340;
 constexpr double kTargetOnlineMs = 4, kTargetTextureRenderMs = 4;
 // The stages issue 4's target covers (ROF is inside transfer), and issue 5's.
 const std::vector<std::string> kOnlineStages = {"track", "pose", "driver_flow", "transfer"};
-const std::vector<std::string> kTextureStages = {"texture", "render"};
+const std::vector<std::string> kTextureStages = {"texture", "relight", "render"};
 
 fs::path samples_dir() {
   return data_dir().parent_path() / "samples";

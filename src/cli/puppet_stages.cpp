@@ -11,6 +11,7 @@
 #include "filters/driver_flow.hpp"
 #include "filters/mesh_render.hpp"
 #include "filters/pose.hpp"
+#include "filters/relight.hpp"
 #include "filters/render.hpp"
 #include "filters/synthetic_mark.hpp"
 #include "filters/texture.hpp"
@@ -144,14 +145,17 @@ std::vector<std::unique_ptr<Stage>> puppet_stages(const std::string& mode, const
   // landmark model, the pair's correspondence flow and the texture's precomputation are
   // most of a run's start.
   const bool mesh = mode == "mesh";
-  std::vector<std::unique_ptr<Stage>> stages(mesh ? 5 : 6);
+  const RelightParams relight = RelightParams::from_config(cfg);
+  const bool relit = !mesh && relight.strength > 0;
+  std::vector<std::unique_ptr<Stage>> stages(mesh ? 5 : relit ? 7 : 6);
   const CorrespondenceParams corr = CorrespondenceParams::from_config(cfg);
   const PuppetRest rest = puppet_rest(m.puppet, m.driver, RestParams::from_config(cfg));
   tbb::task_group made;
   made.run([&] { stages[0] = std::make_unique<TrackStage>(TrackParams::from_config(cfg)); });
   made.run([&] {
     stages[1] = std::make_unique<PoseStage>(m.driver, PoseParams::from_config(cfg));
-    stages[2] = std::make_unique<DriverFlowStage>(m.driver, DriverFlowParams::from_config(cfg));
+    stages[2] = std::make_unique<DriverFlowStage>(m.driver, DriverFlowParams::from_config(cfg),
+                                                  LightFitParams::from_config(cfg));
   });
   made.run([&] {
     stages[3] = std::make_unique<TransferStage>(
@@ -171,8 +175,16 @@ std::vector<std::unique_ptr<Stage>> puppet_stages(const std::string& mode, const
         throw std::runtime_error(m.puppet_path.string() + ": " + e.what());
       }
     });
+    if (relit)
+      made.run([&] {
+        try {
+          stages[5] = std::make_unique<RelightStage>(m.puppet, relight);
+        } catch (const std::runtime_error& e) {
+          throw std::runtime_error(m.puppet_path.string() + ": " + e.what());
+        }
+      });
     made.run([&] {
-      stages[5] =
+      stages[relit ? 6 : 5] =
           std::make_unique<RenderStage>(m.puppet, m.driver, RenderParams::from_config(cfg, mode));
     });
   }

@@ -35,6 +35,8 @@ TextureParams TextureParams::from_config(const Config& cfg) {
   // The render's triangles span mesh_step grid px from their corners, all inside the mask,
   // and a bilinear lookup reads one texel further.
   p.region_margin_px = static_cast<int>(cfg.integer("render.mesh_step", 1, 8)) + 1;
+  p.light_sigma = cfg.real("texture.light_sigma", 0.0, 10.0);
+  p.light_fit = LightFitParams::from_config(cfg);
   return p;
 }
 
@@ -186,6 +188,19 @@ ExpressionTexture::ExpressionTexture(const PersonaModel& model, const TexturePar
   const int L = params.levels;
   mean49_ = fiducials49(model.mean_fiducials);
   for (const AlignedPhoto& p : model.photos) photo49_.push_back(fiducials49(p.fiducials));
+  if (params.light_sigma < 0) throw std::invalid_argument("texture: light_sigma must be >= 0");
+  if (params.light_sigma > 0) {
+    const cv::Mat1f albedo = light_albedo(model, params.light_fit);
+    if (albedo.size() != grid || model.mean_depth.size() != grid)
+      throw std::runtime_error("texture: light_sigma needs the model's albedo and mean shape");
+    const cv::Mat3f normals = lighting_normals(model.mean_depth, model.grid, params.light_fit);
+    for (const AlignedPhoto& p : model.photos) {
+      cv::Mat1b seen = p.visible.clone();
+      if (!model.mask.empty()) seen &= model.mask;
+      photo_light_.push_back(
+          estimate_light(luma(p.texture), seen, albedo, normals, params.light_fit));
+    }
+  }
 
   // The region: the mask grown by the margin, every pixel without a mask; its runs per level.
   // The expression mode's texture coordinates move with the expression, anywhere on the
@@ -429,14 +444,19 @@ void ExpressionTexture::blend_level(int l, float cu, const float* U,
   mean_band_to(up.rows, 0);
 }
 
-const cv::Mat3f& ExpressionTexture::synthesize(const std::vector<cv::Point2f>& target49) {
+const cv::Mat3f& ExpressionTexture::synthesize(const std::vector<cv::Point2f>& target49,
+                                               const std::optional<Illumination>& light) {
   if (target49.size() != mean49_.size())
     throw std::invalid_argument("texture: " + std::to_string(target49.size()) +
                                 " target fiducials, expected " + std::to_string(mean49_.size()));
   const size_t n = photo49_.size();
-  const std::vector<double> s = expression_similarity(photo49_, target49, params_.weights.sigma);
-  // Temporal smoothing of the weights (paper §7): the similarity is their only
-  // frame-dependent factor.
+  std::vector<double> s = expression_similarity(photo49_, target49, params_.weights.sigma);
+  // A photo whose light could not be fitted is left to the uniform term.
+  if (params_.light_sigma > 0 && light)
+    for (size_t i = 0; i < n; ++i)
+      s[i] *= photo_light_[i] ? light_similarity(*photo_light_[i], *light, params_.light_sigma) : 0;
+  // Temporal smoothing of the weights (paper §7): the similarity (with the light's) is
+  // their only frame-dependent factor.
   if (smoothed_.size() != n) {
     smoothed_ = s;
   } else {

@@ -22,6 +22,7 @@
 #include "config/config.hpp"
 #include "math/tps.hpp"
 #include "model/persona_model.hpp"
+#include "texture/lighting.hpp"
 #include "texture/pyramid.hpp"
 
 namespace persona {
@@ -48,6 +49,11 @@ struct TextureParams {
   /// move with the expression); beyond, the texture is the collection's mean. Whatever samples
   /// the texture must stay within this margin (the render's mesh: render.mesh_step).
   int region_margin_px = 8;
+  /// Width of the light similarity (texture/lighting.hpp) that multiplies each photo's
+  /// expression term of eq. 3, so that photos lit like the driver count more; 0: the
+  /// paper's eq. 3.
+  double light_sigma = 0;
+  LightFitParams light_fit;  ///< how the photos' lights are fitted
 
   static TextureParams from_config(const Config& cfg);
 };
@@ -66,10 +72,12 @@ class ExpressionTexture {
   ExpressionTexture(const PersonaModel& model, const TextureParams& params);
 
   /// The texture for a target expression given as the 49 fiducials (kFiducialIndices order)
-  /// on the grid: BGR, 0-255, the grid's size. Similarities are smoothed over the calls
-  /// since the last reset(). The result is kept across calls while
-  /// referenced: a copy of the Mat header stays valid (later calls write new buffers).
-  const cv::Mat3f& synthesize(const std::vector<cv::Point2f>& target49);
+  /// on the grid, lit as `light` (the driver's, if known; used when light_sigma > 0): BGR,
+  /// 0-255, the grid's size. Similarities are smoothed over the calls since the last
+  /// reset(). The result is kept across calls while referenced: a copy of the Mat header
+  /// stays valid (later calls write new buffers).
+  const cv::Mat3f& synthesize(const std::vector<cv::Point2f>& target49,
+                              const std::optional<Illumination>& light = std::nullopt);
 
   /// Expression mode: where the last texture holds each point of the mean grid (the smooth
   /// TPS from the mean fiducials to the target's, in grid px), so that a mesh drawn with
@@ -149,7 +157,8 @@ class ExpressionTexture {
   // tabulated at the grid's nodes on the first.
   std::optional<TpsSystem> uv_system_;
   std::optional<TpsNodes> uv_nodes_;
-  std::vector<std::vector<cv::Point2f>> photo49_;  // F^i
+  std::vector<std::vector<cv::Point2f>> photo49_;         // F^i
+  std::vector<std::optional<Illumination>> photo_light_;  // each photo's, when light_sigma > 0
   std::vector<double> smoothed_;
   std::vector<int> top_;
   std::vector<double> scale_;  // per level, the factor the last call's weights were scaled by

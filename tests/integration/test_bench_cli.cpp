@@ -35,7 +35,7 @@ TEST_CASE("persona bench --quick writes every documented figure", "[integration]
   CHECK(j["build"].empty());           // both models were given: nothing built, nothing timed
   CHECK(j["stages"]["frames"] == 20);  // bench.quick_frames
   CHECK(j["stages"]["threads"] == 1);
-  for (const char* stage : {"track", "pose", "driver_flow", "transfer", "texture", "render"}) {
+  for (const char* stage : {"track", "pose", "driver_flow", "transfer", "texture", "relight", "render"}) {
     INFO(stage);
     CHECK(j["stages"]["per_stage"][stage]["median_ms"].get<double>() > 0);
     CHECK(j["stages"]["per_stage"][stage]["p99_ms"].is_number());

@@ -41,8 +41,8 @@ TEST_CASE("calibrate: a camera's frames flow through calibration, then drive the
     CalibrateStage::Built b;
     b.stages.push_back(std::make_unique<TrackStage>(TrackParams::from_config(cfg)));
     b.stages.push_back(std::make_unique<PoseStage>(m->driver, PoseParams::from_config(cfg)));
-    b.stages.push_back(
-        std::make_unique<DriverFlowStage>(m->driver, DriverFlowParams::from_config(cfg)));
+    b.stages.push_back(std::make_unique<DriverFlowStage>(
+        m->driver, DriverFlowParams::from_config(cfg), LightFitParams::from_config(cfg)));
     b.stages.push_back(std::make_unique<TransferStage>(
         m->driver, puppet, TransferParams::from_config(cfg, puppet.grid),
         CorrespondenceParams::from_config(cfg), cv::Mat2f()));

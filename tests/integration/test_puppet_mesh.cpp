@@ -32,7 +32,8 @@ TEST_CASE("puppet mesh: the Obama model's lips follow the AOC driver's",
 
   TrackStage track(TrackParams::from_config(cfg));
   PoseStage pose(driver, PoseParams::from_config(cfg));
-  DriverFlowStage flow(driver, DriverFlowParams::from_config(cfg));
+  DriverFlowStage flow(driver, DriverFlowParams::from_config(cfg),
+                       LightFitParams::from_config(cfg));
   TransferStage transfer(driver, puppet, TransferParams::from_config(cfg, puppet.grid),
                          CorrespondenceParams::from_config(cfg),
                          puppet_rest(puppet, driver, RestParams::from_config(cfg)).offset);

@@ -68,7 +68,8 @@ TEST_CASE("run --mode side-by-side: the README demo, every frame and the audio k
   const auto stats = read_json(dir / "s.json");
   CHECK(stats["frames_in"] == 200);
   CHECK(stats["frames_out"] == 200);
-  for (const char* stage : {"track", "pose", "driver_flow", "transfer", "texture", "render"})
+  for (const char* stage :
+       {"track", "pose", "driver_flow", "transfer", "texture", "relight", "render"})
     CHECK(stats["stages"].contains(stage));
   // The transfer's roughness, puppet over driver: measured, and of the order of the driver's.
   REQUIRE(stats["geometry"]["roughness"].is_number());
@@ -146,13 +147,15 @@ TEST_CASE("run: the same input gives the same video to the byte, however the thr
 
 TEST_CASE(
     "self-reenactment: the Obama model without clip03 re-enacts clip03 nearer the real frames "
-    "with the local colour match than with one gain, and its mouth better with the expression "
-    "texture (fig. 5) than the neutral",
+    "relit than not, with the local colour match than with one gain, and its mouth better with "
+    "the expression texture (fig. 5) than the neutral",
     "[integration][run_composite]") {
-  TempDir neutral_dir("self_neutral"), gain_dir("self_gain"), expression_dir("self_expression");
+  TempDir neutral_dir("self_neutral"), gain_dir("self_gain"), expression_dir("self_expression"),
+      unlit_dir("self_unlit");
   const auto neutral = reenact_clip03(neutral_dir, "");  // the default texture and colour match
   const auto gain = reenact_clip03(gain_dir, "--set render.colour_match=gain");
   const auto expression = reenact_clip03(expression_dir, "--set texture.mode=expression");
+  const auto unlit = reenact_clip03(unlit_dir, "--set relight.strength=0");
   const auto at = [](const nlohmann::json& j, const char* key) {
     return figure(j, "self_reenactment", key);
   };
@@ -163,6 +166,11 @@ TEST_CASE(
   // Baseline 1 goes through the same colour match and blend (24.68 dB, 0.818): the output
   // does not beat it yet (issue 17).
   CHECK(at(neutral, "psnr") > at(gain, "psnr") + 2);
+  // The relighting (paper §7): measured 24.45 dB and SSIM 0.785 against 23.85 and 0.778 not
+  // relit (the mouth 25.46 against 25.37 dB, not asserted).
+  INFO("not relit: PSNR " << at(unlit, "psnr") << ", SSIM " << at(unlit, "ssim"));
+  CHECK(at(neutral, "psnr") > at(unlit, "psnr") + 0.3);
+  CHECK(at(neutral, "ssim") > at(unlit, "ssim"));
   CHECK(at(neutral, "ssim") > at(gain, "ssim") + 0.02);
   CHECK(neutral.at("self_reenactment").at("frames").get<int>() > 100);
   // The output and the baseline are composited the same way: the colour match moves both.

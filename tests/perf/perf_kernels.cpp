@@ -22,6 +22,7 @@
 #include "math/rof.hpp"
 #include "math/tps.hpp"
 #include "render/colour_match.hpp"
+#include "texture/relight.hpp"
 #include "transfer/deformation_transfer.hpp"
 
 using namespace persona;
@@ -277,6 +278,29 @@ void BM_ColourMatch(benchmark::State& state) {
   }
 }
 BENCHMARK(BM_ColourMatch)->Arg(0)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond);
+
+// The relight stage's shading ratio (src/texture/relight.hpp) over the grid: the texture's
+// own light fitted, the deformed mesh's normals (arg 1: a mouth motion; 0: the mean mesh),
+// the ratio applied.
+void BM_ShadingRatio(benchmark::State& state) {
+  const test::TemplateFixture& T = fixture();
+  PersonaModel m;
+  m.grid = T.grid;
+  m.mask = T.shape.mask;
+  m.mean_depth = T.shape.depth;
+  m.albedo = cv::Mat1f(T.grid.size(), 0.8f);
+  cv::Mat3f texture;
+  test::grid_texture(T.grid.size()).convertTo(texture, CV_32F);
+  const cv::Mat3f delta =
+      state.range(0) ? mouth_motion(T, shape_normals(T.shape.depth, T.grid), 0.5f) : cv::Mat3f();
+  Relighting relight(m, RelightParams{});
+  cv::Mat3f out;
+  for (auto _ : state) {
+    relight.apply(texture, {}, Illumination(0.4f, 0.3f, 0.2f, 0.8f), delta, out);
+    benchmark::DoNotOptimize(out.data);
+  }
+}
+BENCHMARK(BM_ShadingRatio)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 
 }  // namespace
 
