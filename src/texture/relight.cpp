@@ -19,6 +19,9 @@ RelightParams RelightParams::from_config(const Config& cfg) {
 
 namespace {
 
+// Gaussian width (halved grid px) over which the face's ratio is carried beyond its edge.
+constexpr double kSpreadSigma = 3;
+
 // The mean of `a` over the mask's pixels.
 double masked_mean(const cv::Mat1f& a, const cv::Mat1b& mask) {
   return cv::mean(a, mask)[0];
@@ -52,9 +55,11 @@ Relighting::Relighting(const PersonaModel& puppet, const RelightParams& params)
   halve(albedo, albedo_);
   cv::Mat1f mask;
   puppet.mask.convertTo(mask, CV_32F, 1.0 / 255);
-  halve(mask, feather_);
-  mask_ = feather_ >= 0.5f;
-  cv::GaussianBlur(feather_, feather_, {0, 0}, 1);
+  cv::Mat1f inside;
+  halve(mask, inside);
+  mask_ = inside >= 0.5f;
+  mask_.convertTo(inside, CV_32F, 1.0 / 255);
+  cv::GaussianBlur(inside, spread_, {0, 0}, kSpreadSigma);
 }
 
 void Relighting::halve(const cv::Mat& full, cv::Mat& half) const {
@@ -119,8 +124,15 @@ void Relighting::apply(const cv::Mat3f& texture, const cv::Mat2f& texture_uv,
     for (int x = 0; x < coarse_.width; ++x) {
       const float r =
           std::clamp(std::max(k * lit_(y, x), floor_own) / std::max(own_(y, x), floor_own), lo, hi);
-      coarse_ratio_(y, x) = 1 + strength * feather_(y, x) * (r - 1);
+      coarse_ratio_(y, x) = mask_(y, x) ? 1 + strength * (r - 1) : 0.f;
     }
+  // Beyond the face, where the shape is only extended, the ratio of the face nearby, so that
+  // the texture the render reads at the mesh's edge has no step.
+  cv::GaussianBlur(coarse_ratio_, spread_ratio_, {0, 0}, kSpreadSigma);
+  for (int y = 0; y < coarse_.height; ++y)
+    for (int x = 0; x < coarse_.width; ++x)
+      if (!mask_(y, x))
+        coarse_ratio_(y, x) = spread_(y, x) > 1e-3f ? spread_ratio_(y, x) / spread_(y, x) : 1.f;
   cv::resize(coarse_ratio_, ratio_, grid, 0, 0, cv::INTER_LINEAR);
   // On the texture's own grid: the ratio at the mean-grid point each texel shows, the
   // texture coordinates' inverse taken to first order (they move smoothly and little).

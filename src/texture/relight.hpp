@@ -60,10 +60,10 @@ class Relighting {
   cv::Mat3f points_;    // the mean mesh's vertices (cm)
   cv::Mat3f normals_;   // and normals
   cv::Mat1b mask_;      // the face
-  cv::Mat1f feather_;   // the mask, feathered: the ratio fades to 1 outside the face
+  cv::Mat1f spread_;    // the mask (0-1) blurred: the ratio is carried beyond it
   std::optional<Illumination> smoothed_, texture_light_;
   cv::Mat3f deformed_, smoothed_points_, deformed_normals_;
-  cv::Mat1f gray_, own_, lit_, coarse_ratio_;
+  cv::Mat1f gray_, own_, lit_, coarse_ratio_, spread_ratio_;
   cv::Mat1f ratio_, warped_;  // on the full grid
   cv::Mat2f inverse_uv_;
 };

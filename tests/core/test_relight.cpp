@@ -209,6 +209,13 @@ TEST_CASE("relight: a turned face is shaded by its turned normals", "[relight]")
           std::abs(relight.ratio()(y, x) - scale * expected(y, x)) < 0.01 * scale * expected(y, x))
         ++within;
   CHECK(within >= 0.99 * cv::countNonZero(inner));
+  // No step at the face's edge: the ratio just outside the mask is the ratio just inside.
+  cv::Mat1b grown, shrunk;
+  cv::dilate(f.shape.mask, grown, cv::Mat(), {-1, -1}, 2);
+  cv::erode(f.shape.mask, shrunk, cv::Mat(), {-1, -1}, 2);
+  const double out_ring = cv::mean(relight.ratio(), grown & ~f.shape.mask)[0];
+  const double in_ring = cv::mean(relight.ratio(), f.shape.mask & ~shrunk)[0];
+  CHECK(std::abs(out_ring - in_ring) < 0.02 * in_ring);
   // The face turned towards the light (from +x): brighter than on the mean mesh, whose mean
   // shading the scale keeps (about 1.15 at the face's centre).
   CHECK(cv::mean(relight.ratio(), inner)[0] > 1.05);

@@ -153,28 +153,31 @@ TEST_CASE(
   TempDir neutral_dir("self_neutral"), gain_dir("self_gain"), expression_dir("self_expression"),
       unlit_dir("self_unlit");
   const auto neutral = reenact_clip03(neutral_dir, "");  // the default texture and colour match
-  const auto gain = reenact_clip03(gain_dir, "--set render.colour_match=gain");
   const auto expression = reenact_clip03(expression_dir, "--set texture.mode=expression");
+  // The colour match is compared without the relighting, which takes over part of its work
+  // (one gain goes from 20.82 to 22.69 dB relit).
   const auto unlit = reenact_clip03(unlit_dir, "--set relight.strength=0");
+  const auto gain =
+      reenact_clip03(gain_dir, "--set render.colour_match=gain --set relight.strength=0");
   const auto at = [](const nlohmann::json& j, const char* key) {
     return figure(j, "self_reenactment", key);
   };
-  INFO("PSNR " << at(neutral, "psnr") << " (one gain " << at(gain, "psnr") << ") vs baseline "
-               << at(neutral, "baseline_psnr") << ", SSIM " << at(neutral, "ssim") << " ("
-               << at(gain, "ssim") << ") vs " << at(neutral, "baseline_ssim"));
-  // Measured: 23.98 dB and SSIM 0.782 with the local field, 20.87 dB and 0.746 with one gain.
-  // Baseline 1 goes through the same colour match and blend (24.68 dB, 0.818): the output
-  // does not beat it yet (issue 17).
-  CHECK(at(neutral, "psnr") > at(gain, "psnr") + 2);
-  // The relighting (paper §7): measured 24.45 dB and SSIM 0.785 against 23.85 and 0.778 not
+  INFO("PSNR " << at(neutral, "psnr") << " (not relit " << at(unlit, "psnr") << ", one gain "
+               << at(gain, "psnr") << ") vs baseline " << at(neutral, "baseline_psnr") << ", SSIM "
+               << at(neutral, "ssim") << " (" << at(unlit, "ssim") << ", " << at(gain, "ssim")
+               << ") vs " << at(neutral, "baseline_ssim"));
+  // The relighting (paper §7), measured: 24.45 dB and SSIM 0.785 against 23.85 and 0.778 not
   // relit (the mouth 25.46 against 25.37 dB, not asserted).
-  INFO("not relit: PSNR " << at(unlit, "psnr") << ", SSIM " << at(unlit, "ssim"));
   CHECK(at(neutral, "psnr") > at(unlit, "psnr") + 0.3);
   CHECK(at(neutral, "ssim") > at(unlit, "ssim"));
-  CHECK(at(neutral, "ssim") > at(gain, "ssim") + 0.02);
+  // The local field against one gain, neither relit: 23.85 dB and 0.778 against 20.82 and 0.743.
+  // Baseline 1 goes through the same colour match and blend (24.57 dB, 0.815): the output
+  // does not beat it yet (issue 17).
+  CHECK(at(unlit, "psnr") > at(gain, "psnr") + 2);
+  CHECK(at(unlit, "ssim") > at(gain, "ssim") + 0.02);
   CHECK(neutral.at("self_reenactment").at("frames").get<int>() > 100);
   // The output and the baseline are composited the same way: the colour match moves both.
-  CHECK(at(neutral, "baseline_psnr") > at(gain, "baseline_psnr") + 2);
+  CHECK(at(unlit, "baseline_psnr") > at(gain, "baseline_psnr") + 2);
 
   INFO("mouth PSNR " << at(expression, "mouth_psnr") << " vs neutral " << at(neutral, "mouth_psnr")
                      << " dB, SSIM " << at(expression, "mouth_ssim") << " vs "
