@@ -2,7 +2,6 @@
 
 #include "face/landmarks.hpp"
 #include "geometry/rigid_align.hpp"
-#include "transfer/deformation_transfer.hpp"
 
 namespace persona {
 
@@ -37,7 +36,7 @@ Pose puppet_to_driver(const PersonaModel& puppet, const PersonaModel& driver) {
 
 FrameFormat MeshRenderStage::configure(const FrameFormat& input) {
   mesh_ = grid_mesh(puppet_.mean_depth, puppet_.mask, puppet_.grid);
-  base_ = grid_surface(puppet_.mean_depth, puppet_.mask, puppet_.grid).points;
+  base_ = grid_points(puppet_.mean_depth, puppet_.grid);
   vertices_.resize(mesh_.vertices.size());
   normals_.resize(mesh_.vertices.size());
   held_.configure(input.fps);

@@ -1,6 +1,4 @@
 #include "filters/relight.hpp"
-#include <cstdio>
-#include <opencv2/imgcodecs.hpp>
 
 namespace persona {
 

@@ -7,7 +7,6 @@
 
 #include "face/landmarks.hpp"
 #include "geometry/rigid_align.hpp"
-#include "transfer/deformation_transfer.hpp"
 
 namespace persona {
 
@@ -70,7 +69,7 @@ cv::Vec3f at(const cv::Mat3f& points, cv::Point2f uv) {
 FrameFormat RenderStage::configure(const FrameFormat& input) {
   const CanonicalGrid& grid = puppet_.grid;
   mesh_ = grid_mesh(puppet_.mean_depth, puppet_.mask, grid, params_.mesh_step);
-  base_ = grid_surface(puppet_.mean_depth, puppet_.mask, grid).points;
+  base_ = grid_points(puppet_.mean_depth, grid);
 
   // The mouth region: the inner-lip polygon of the mean fiducials grown vertically by a
   // tenth of the mouth's width (the lips part along the vertical), and kept inside the

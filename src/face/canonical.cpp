@@ -82,6 +82,16 @@ cv::Mat3f shape_normals(const cv::Mat1f& depth, const CanonicalGrid& grid) {
   return n;
 }
 
+cv::Mat3f grid_points(const cv::Mat1f& depth, const CanonicalGrid& grid) {
+  cv::Mat3f points(depth.size());
+  for (int v = 0; v < depth.rows; ++v)
+    for (int u = 0; u < depth.cols; ++u) {
+      const cv::Point3f p = grid.point(static_cast<float>(u), static_cast<float>(v), depth(v, u));
+      points(v, u) = {p.x, p.y, p.z};
+    }
+  return points;
+}
+
 float sample_depth(const cv::Mat1f& depth, cv::Point2f p) {
   return bilinear(depth, p);
 }

@@ -49,6 +49,10 @@ std::vector<cv::Point2f> template_landmarks(const FaceTemplate& t, const Canonic
 /// Unit surface normals of a depth map (3 channels: nx, ny, nz; +z towards the viewer).
 cv::Mat3f shape_normals(const cv::Mat1f& depth, const CanonicalGrid& grid);
 
+/// The 3-D point of every grid pixel on a shape (cm, CanonicalGrid::point): its mesh's
+/// vertices as an image.
+cv::Mat3f grid_points(const cv::Mat1f& depth, const CanonicalGrid& grid);
+
 /// Bilinear depth lookup.
 float sample_depth(const cv::Mat1f& depth, cv::Point2f p);
 

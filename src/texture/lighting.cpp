@@ -61,8 +61,8 @@ std::optional<Illumination> estimate_light(const cv::Mat1f& gray, const cv::Mat1
 
 cv::Mat1f luma(const cv::Mat& bgr) {
   assert(bgr.channels() == 3);
-  cv::Mat f;
-  bgr.convertTo(f, CV_32F);
+  cv::Mat f = bgr;
+  if (bgr.depth() != CV_32F) bgr.convertTo(f, CV_32F);
   cv::Mat1f y;
   cv::transform(f, y, cv::Matx13f(0.114f, 0.587f, 0.299f));
   return y;

@@ -43,14 +43,7 @@ Relighting::Relighting(const PersonaModel& puppet, const RelightParams& params)
   fit_ = params.fit;
   fit_.step = std::max(1, params.fit.step / 2);
   fit_.normal_sigma_px = params.fit.normal_sigma_px / 2;
-  cv::Mat3f points(grid);
-  for (int y = 0; y < grid.height; ++y)
-    for (int x = 0; x < grid.width; ++x) {
-      const cv::Point3f p =
-          puppet.grid.point(static_cast<float>(x), static_cast<float>(y), puppet.mean_depth(y, x));
-      points(y, x) = {p.x, p.y, p.z};
-    }
-  halve(points, points_);
+  halve(grid_points(puppet.mean_depth, puppet.grid), points_);
   smooth_surface(points_, normals_);
   halve(albedo, albedo_);
   cv::Mat1f mask;
@@ -79,12 +72,12 @@ void Relighting::apply(const cv::Mat3f& texture, const cv::Mat2f& texture_uv,
   const cv::Size grid = puppet_.grid.size();
   assert(texture.size() == grid && (texture_uv.empty() || texture_uv.size() == grid) &&
          (displacement.empty() || displacement.size() == grid));
-  const double n = cv::norm(driver_light);
-  if (!(n > 0)) {  // no direction to go by
+  const auto unchanged = [&] {
     texture.copyTo(out);
     ratio_ = cv::Mat1f(grid, 1.f);
-    return;
-  }
+  };
+  const double n = cv::norm(driver_light);
+  if (!(n > 0)) return unchanged();  // no direction to go by
   const Illumination unit = driver_light * static_cast<float>(1 / n);
   smoothed_ = smoothed_ ? *smoothed_ * static_cast<float>(params_.smoothing) +
                               unit * static_cast<float>(1 - params_.smoothing)
@@ -92,19 +85,17 @@ void Relighting::apply(const cv::Mat3f& texture, const cv::Mat2f& texture_uv,
 
   // The texture's own light, fitted where it shows each mean-grid point.
   cv::Mat1f gray = luma(texture);
-  if (!texture_uv.empty())
-    cv::remap(gray, gray, texture_uv, cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+  if (!texture_uv.empty()) {
+    cv::remap(gray, warped_, texture_uv, cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+    gray = warped_;
+  }
   halve(gray, gray_);
   texture_light_ = estimate_light(gray_, mask_, albedo_, normals_, fit_);
   if (texture_light_) shading(normals_, *texture_light_, own_);
   const double own_mean = texture_light_ ? masked_mean(own_, mask_) : 0;
   shading(normals_, *smoothed_, lit_);
   const double lit_mean = masked_mean(lit_, mask_);
-  if (!(own_mean > 0) || !(lit_mean > 0)) {  // a light that leaves the face dark: no fit
-    texture.copyTo(out);
-    ratio_ = cv::Mat1f(grid, 1.f);
-    return;
-  }
+  if (!(own_mean > 0) || !(lit_mean > 0)) return unchanged();  // a light leaving it dark
 
   if (!displacement.empty()) {
     halve(displacement, deformed_);

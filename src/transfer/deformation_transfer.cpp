@@ -26,12 +26,7 @@ TransferParams TransferParams::from_config(const Config& cfg, const CanonicalGri
 
 GridSurface grid_surface(const cv::Mat1f& depth, const cv::Mat1b& mask, const CanonicalGrid& grid) {
   GridSurface s;
-  s.points.create(depth.size());
-  for (int v = 0; v < depth.rows; ++v)
-    for (int u = 0; u < depth.cols; ++u) {
-      const cv::Point3f p = grid.point(static_cast<float>(u), static_cast<float>(v), depth(v, u));
-      s.points(v, u) = {p.x, p.y, p.z};
-    }
+  s.points = grid_points(depth, grid);
   s.normals = shape_normals(depth, grid);
   s.mask = mask.clone();
   // Per pixel the point and the rows of (J^T J)^-1 J^T for the tangents J = [du dv] (central
