@@ -216,21 +216,12 @@ void RenderStage::draw(const FrameRecord& frame, cv::Mat3b& out) {
     coverage16_.convertTo(soft_, CV_32F, 1 / 16.0);
     cv::GaussianBlur(soft_, soft_, {2 * f + 1, 2 * f + 1}, f / 2.0);
   }
-  // At the face's rim (skin_rim face widths in from the coverage's edge) the face is drawn
-  // only over the driver's skin: the frame's own hair, glasses and background stay, and the
-  // face meets them along the driver's outline. Further in, everything is the puppet's.
+  // The rim: over the driver's skin only (src/render/skin_rim.hpp).
   const bool rim = params_.skin_rim > 0;
-  if (rim) {
-    const cv::Mat1b inside = cov >= 1;
-    cv::distanceTransform(inside, depth_, cv::DIST_L2, 3);
-    const float w = std::max(1.f, static_cast<float>(params_.skin_rim * r.width));
-    const cv::Mat1f& skin = colour_.driver_skin();
-    rim_keep_.create(r.size());
-    for (int y = 0; y < r.height; ++y)
-      for (int x = 0; x < r.width; ++x)
-        rim_keep_(y, x) =
-            std::max(std::clamp((depth_(y, x) - w) / (0.5f * w), 0.f, 1.f), skin(y, x));
-  }
+  const cv::Mat1f* rim_keep = nullptr;
+  if (rim)
+    rim_keep = &rim_.keep(cov, colour_.driver_skin(),
+                          std::max(1.f, static_cast<float>(params_.skin_rim * r.width)));
   // "hold" keeps the face as blended: its colour-matched colour and its feathered alpha.
   const bool keep = held_.keeps();
   if (keep) held_colour_.create(r.size()), held_alpha_.create(r.size());
@@ -240,7 +231,8 @@ void RenderStage::draw(const FrameRecord& frame, cv::Mat3b& out) {
     const cv::Vec3f* c = matched_[y];
     cv::Vec3b* o = dst[y];
     for (int x = 0; x < r.width; ++x) {
-      const float a = std::max(0.f, std::min(a_soft[x], a_cov[x])) * (rim ? rim_keep_(y, x) : 1.f);
+      const float a =
+          std::max(0.f, std::min(a_soft[x], a_cov[x])) * (rim ? (*rim_keep)(y, x) : 1.f);
       if (keep) held_alpha_(y, x) = a, held_colour_(y, x) = c[x];
       if (a <= 0) continue;
       for (int k = 0; k < 3; ++k)

@@ -18,6 +18,7 @@
 #include "model/persona_model.hpp"
 #include "render/colour_match.hpp"
 #include "render/rasterizer.hpp"
+#include "render/skin_rim.hpp"
 #include "texture/expression_texture.hpp"
 
 namespace persona {
@@ -69,10 +70,10 @@ class RenderStage : public Stage {
   cv::Mat4f
       texture_;  // the frame's texture over the grid (padded BGR), two rows of interior colour
   ColourMatch colour_;
-  cv::Mat3f matched_;           // this frame's face, colour-matched
-  cv::Mat1b coverage16_;        // the feather's scratch: coverage in 16ths, eroded
-  cv::Mat1f soft_;              // the feathered alpha before its clamp to the coverage
-  cv::Mat1f depth_, rim_keep_;  // the rim: distance in from the coverage's edge, what is kept
+  cv::Mat3f matched_;     // this frame's face, colour-matched
+  cv::Mat1b coverage16_;  // the feather's scratch: coverage in 16ths, eroded
+  cv::Mat1f soft_;        // the feathered alpha before its clamp to the coverage
+  SkinRim rim_;
   Rasterizer raster_;
   HeldFace held_;
   cv::Mat3f held_colour_;  // "hold": the composite's face layer, as blended
