@@ -498,6 +498,13 @@ const cv::Mat3f& ExpressionTexture::synthesize(const std::vector<cv::Point2f>& t
                 expression ? warped_uniform_[l].data() : uniform_[l].data(), terms);
     img = &collapsing_[l];
   }
+  // The collapse of blended bands overshoots at sharp dark edges (nostrils, lashes: to -41 on
+  // a real driver, in every frame); no colour is below black or above white.
+  if (L > 1) {
+    cv::Mat3f& sum = collapsing_[L - 1];
+    cv::max(sum, cv::Scalar::all(0), sum);
+    cv::min(sum, cv::Scalar::all(255), sum);
+  }
   if (!expression) return *img;
   cv::Mat3f& texture = L > 1 ? collapsing_[L - 1] : warped_average_;
   fill_mouth(target49, k, texture);
