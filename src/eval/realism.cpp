@@ -56,6 +56,8 @@ double rad(double deg) {
 RealismParams RealismParams::from_config(const Config& cfg) {
   RealismParams p;
   p.changed_level = cfg.real("eval.changed_level", 1, 255);
+  p.changed_low = cfg.real("eval.changed_low", 1, 255);
+  p.changed_grow_px = static_cast<int>(cfg.integer("eval.changed_grow_px", 0, 128));
   p.band_px = static_cast<int>(cfg.integer("eval.seam_band_px", 1, 32));
   p.ring_px = static_cast<int>(cfg.integer("eval.colour_ring_px", 1, 64));
   p.highlight_sigma = cfg.real("eval.highlight_sigma", 0.5, 32);
@@ -79,14 +81,23 @@ cv::Mat1b replaced_region(const cv::Mat3b& driver, const cv::Mat3b& output, cons
   output(roi).convertTo(o, CV_32F);
   cv::GaussianBlur(d, d, {0, 0}, 1.0);
   cv::GaussianBlur(o, o, {0, 0}, 1.0);
-  cv::Mat1b changed(roi.size());
+  cv::Mat1b changed(roi.size()), fading(roi.size()), grown;
   for (int y = 0; y < roi.height; ++y)
     for (int x = 0; x < roi.width; ++x) {
       const cv::Vec3f a = d(y, x), b = o(y, x);
       const float diff =
           std::max({std::abs(a[0] - b[0]), std::abs(a[1] - b[1]), std::abs(a[2] - b[2])});
       changed(y, x) = diff >= params.changed_level ? 255 : 0;
+      fading(y, x) = diff >= params.changed_low ? 255 : 0;
     }
+  // A blend that fades the change out over tens of pixels ends where the change does: grown
+  // (one pixel a step, changed_grow_px steps) into what still differs by changed_low.
+  for (int i = 0; i < params.changed_grow_px; ++i) {
+    cv::dilate(changed, grown, ellipse(1));
+    grown &= fading;
+    if (cv::countNonZero(grown != changed) == 0) break;
+    std::swap(changed, grown);
+  }
   cv::morphologyEx(changed, changed, cv::MORPH_CLOSE, ellipse(2));
   cv::Mat1i labels;
   const int n = cv::connectedComponents(changed, labels, 8, CV_32S);

@@ -16,22 +16,26 @@ namespace persona::eval {
 
 struct RealismParams {
   double changed_level = 8;          ///< a colour difference (0-255) that is a replacement
+  double changed_low = 5;            ///< one that continues it (above re-encoding's noise)
+  int changed_grow_px = 32;          ///< how far a replacement is followed as it fades
   int band_px = 3;                   ///< the seam band: this far either side of the border
   int ring_px = 8;                   ///< width of the colour rings beyond the band
   double highlight_sigma = 8;        ///< grid px: the neighbourhood a blotch stands out of
   double highlight_quantile = 0.95;  ///< of the photos' stand-out, per canonical pixel
   int highlight_margin_px = 16;      ///< grid px of the face's rim not counted (the seam's)
 
-  /// [eval] changed_level, seam_band_px, colour_ring_px, highlight_sigma, highlight_quantile,
-  /// highlight_margin_px.
+  /// [eval] changed_level, changed_low, changed_grow_px, seam_band_px, colour_ring_px,
+  /// highlight_sigma, highlight_quantile, highlight_margin_px.
   static RealismParams from_config(const Config& cfg);
 };
 
 /// Where `output` replaced `driver` around a face (`face`: the driver's landmark hull, 255
 /// inside): the pixels whose colour, both frames blurred by a pixel against compression
-/// noise, differs by changed_level or more, closed, the component that covers most of the
-/// face, its holes filled. Empty when the output left the face alone, or changed nearly all
-/// of the face's surroundings (a face drawn on a background is no composite).
+/// noise, differs by changed_level or more, followed up to changed_grow_px further out while
+/// it differs by changed_low (a blend fading the change out ends where the change does),
+/// closed, the component that covers most of the face, its holes filled. Empty when the output left
+/// the face alone, or changed nearly all of the face's surroundings (a face drawn on a background
+/// is no composite).
 cv::Mat1b replaced_region(const cv::Mat3b& driver, const cv::Mat3b& output, const cv::Mat1b& face,
                           const RealismParams& params);
 

@@ -129,6 +129,16 @@ TEST_CASE("realism: the seam reads a pasted step, not a blend that carries the f
   CHECK(step > 3);  // measured 4.4: the 25-level step over the band's 7 px
   CHECK(blended < 1.2);
   CHECK(blended > 0.8);
+  // The faded change is followed out to where it differs by changed_low (5 of 25 levels: 8 px
+  // in from the paste's edge, IoU 0.77), not only to changed_level (13 px, IoU 0.65).
+  eval::RealismParams unfollowed = params;
+  unfollowed.changed_grow_px = 0;
+  const double followed_iou = iou(region, pasted);
+  const double unfollowed_iou =
+      iou(eval::replaced_region(driver, smooth, face, unfollowed), pasted);
+  INFO("IoU with the paste: followed " << followed_iou << ", not " << unfollowed_iou);
+  CHECK(followed_iou > 0.74);
+  CHECK(unfollowed_iou < 0.7);
 }
 
 TEST_CASE("realism: the colour step at the border is the cast's CIEDE2000", "[eval][realism]") {
