@@ -36,6 +36,7 @@ RenderParams RenderParams::from_config(const Config& cfg, const std::string& mod
   p.colour.ring = cfg.real("render.colour_ring", 0.0, 1.0);
   p.colour.smoothing = cfg.real("render.colour_smoothing", 0.0, 0.99);
   p.skin_rim = cfg.real("render.skin_rim", 0.0, 0.5);
+  p.blend_levels = static_cast<int>(cfg.integer("render.blend_levels", 0, 6));
   return p;
 }
 
@@ -49,6 +50,7 @@ RenderStage::RenderStage(const PersonaModel& puppet, const PersonaModel& driver,
         c.skin_map = params.skin_rim > 0;  // the rim's only reader
         return c;
       }()),
+      blend_(params.blend_levels),
       held_(params.no_face) {}
 
 namespace {
@@ -222,24 +224,21 @@ void RenderStage::draw(const FrameRecord& frame, cv::Mat3b& out) {
   if (rim)
     rim_keep = &rim_.keep(cov, colour_.driver_skin(),
                           std::max(1.f, static_cast<float>(params_.skin_rim * r.width)));
-  // "hold" keeps the face as blended: its colour-matched colour and its feathered alpha.
-  const bool keep = held_.keeps();
-  if (keep) held_colour_.create(r.size()), held_alpha_.create(r.size());
+  alpha_.create(r.size());
   for (int y = 0; y < r.height; ++y) {
     const float* a_cov = cov[y];
     const float* a_soft = f > 0 ? soft_[y] : a_cov;
-    const cv::Vec3f* c = matched_[y];
-    cv::Vec3b* o = dst[y];
-    for (int x = 0; x < r.width; ++x) {
-      const float a =
-          std::max(0.f, std::min(a_soft[x], a_cov[x])) * (rim ? (*rim_keep)(y, x) : 1.f);
-      if (keep) held_alpha_(y, x) = a, held_colour_(y, x) = c[x];
-      if (a <= 0) continue;
-      for (int k = 0; k < 3; ++k)
-        o[x][k] = cv::saturate_cast<uchar>(a * c[x][k] + (1 - a) * o[x][k]);
-    }
+    float* a = alpha_[y];
+    for (int x = 0; x < r.width; ++x)
+      a[x] = std::max(0.f, std::min(a_soft[x], a_cov[x])) * (rim ? (*rim_keep)(y, x) : 1.f);
   }
-  if (keep) held_.keep(r, held_colour_, held_alpha_);
+  blend_.apply(matched_, alpha_, dst);
+  // "hold" shows the face as blended (its bands carry this frame's coarse light near the rim)
+  // over the frames that follow, by the same mask.
+  if (held_.keeps()) {
+    dst.convertTo(held_colour_, CV_32F);
+    held_.keep(r, held_colour_, alpha_);
+  }
 }
 
 void RenderStage::process(FrameRecord& frame) {

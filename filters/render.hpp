@@ -6,8 +6,9 @@
 // its texture coordinates, and there the stretched triangles show the mouth interior of
 // the photos with that expression.
 // Output modes: `face` — the puppet on a plain background; `composite` — the puppet's face
-// colour-matched to the driver's skin (src/render/colour_match.hpp) and blended in with
-// feathered edges, its rim only over the driver's skin; `side-by-side` —
+// colour-matched to the driver's skin (src/render/colour_match.hpp) and blended in across a
+// feathered mask, band by band (src/render/multiband_blend.hpp), its rim only over the
+// driver's skin; `side-by-side` —
 // driver | composite. Frames without a face follow the no-face policy (filters/no_face.hpp).
 #pragma once
 
@@ -17,6 +18,7 @@
 #include "filters/stage.hpp"
 #include "model/persona_model.hpp"
 #include "render/colour_match.hpp"
+#include "render/multiband_blend.hpp"
 #include "render/rasterizer.hpp"
 #include "render/skin_rim.hpp"
 #include "texture/expression_texture.hpp"
@@ -35,6 +37,7 @@ struct RenderParams {
   double feather_px = 6;                ///< width of the composite's soft edge, output pixels
   ColourMatchParams colour;             ///< the composite's colour match
   double skin_rim = 0.15;               ///< face widths of rim drawn over the driver's skin only
+  int blend_levels = 3;                 ///< the composite's multi-band blend; 0: alpha blend
 
   /// [render] and [run] no_face, hold_max_s; `mode` is "face", "composite" or "side-by-side".
   static RenderParams from_config(const Config& cfg, const std::string& mode);
@@ -74,10 +77,11 @@ class RenderStage : public Stage {
   cv::Mat1b coverage16_;  // the feather's scratch: coverage in 16ths, eroded
   cv::Mat1f soft_;        // the feathered alpha before its clamp to the coverage
   SkinRim rim_;
+  cv::Mat1f alpha_;  // the composite's mask: feathered, over the driver's skin at the rim
+  MultibandBlend blend_;
   Rasterizer raster_;
   HeldFace held_;
-  cv::Mat3f held_colour_;  // "hold": the composite's face layer, as blended
-  cv::Mat1f held_alpha_;
+  cv::Mat3f held_colour_;  // "hold": the composite's face, as blended
 };
 
 }  // namespace persona

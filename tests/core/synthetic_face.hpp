@@ -5,6 +5,7 @@
 #include <limits>
 
 #include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "config/config.hpp"
 #include "face/canonical.hpp"
@@ -21,6 +22,22 @@ struct TemplateFixture {
   FaceShape shape = template_shape(face, grid);
   FrontalizationShape frontal = frontalization_shape(shape, template_landmarks(face, grid), grid);
 };
+
+/// Skin of BGR colour `bgr` lit by a multiplier running from `left` to `right` across the
+/// image, with blurred noise for detail (gray derivative ~2 levels a pixel at 150).
+inline cv::Mat3f lit_skin(cv::Size size, cv::Vec3f bgr, unsigned seed, double left, double right) {
+  cv::Mat1f noise(size);
+  cv::RNG rng(seed);
+  rng.fill(noise, cv::RNG::NORMAL, 0, 0.08);
+  cv::GaussianBlur(noise, noise, {0, 0}, 1.0);
+  cv::Mat3f out(size);
+  for (int y = 0; y < size.height; ++y)
+    for (int x = 0; x < size.width; ++x) {
+      const float light = static_cast<float>(left + (right - left) * x / (size.width - 1));
+      out(y, x) = bgr * light * (1 + noise(y, x));
+    }
+  return out;
+}
 
 /// A texture on the grid with detail at several scales.
 inline cv::Mat3b grid_texture(cv::Size size) {

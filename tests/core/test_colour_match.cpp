@@ -10,6 +10,7 @@
 #include "eval/realism.hpp"
 #include "face/skin_colour.hpp"
 #include "render/colour_match.hpp"
+#include "synthetic_face.hpp"
 
 using namespace persona;
 
@@ -17,21 +18,6 @@ namespace {
 
 const cv::Size kFrame(320, 240);
 const cv::Rect kBox(100, 45, 120, 150);  // the face's box in the frame
-
-// Skin of BGR colour `bgr`, lit by `light(x)` (a multiplier), with blurred noise for detail.
-cv::Mat3f skin(cv::Size size, cv::Vec3f bgr, unsigned seed, double left, double right) {
-  cv::Mat1f noise(size);
-  cv::RNG rng(seed);
-  rng.fill(noise, cv::RNG::NORMAL, 0, 0.08);
-  cv::GaussianBlur(noise, noise, {0, 0}, 1.0);
-  cv::Mat3f out(size);
-  for (int y = 0; y < size.height; ++y)
-    for (int x = 0; x < size.width; ++x) {
-      const float light = static_cast<float>(left + (right - left) * x / (size.width - 1));
-      out(y, x) = bgr * light * (1 + noise(y, x));
-    }
-  return out;
-}
 
 struct Scene {
   cv::Mat3b frame;       // the driver
@@ -43,9 +29,9 @@ struct Scene {
 Scene scene() {
   Scene s;
   // The driver: warm skin lit from the right (0.75 to 1.2 across the frame).
-  skin(kFrame, {110, 140, 200}, 1, 0.75, 1.2).convertTo(s.frame, CV_8U);
+  test::lit_skin(kFrame, {110, 140, 200}, 1, 0.75, 1.2).convertTo(s.frame, CV_8U);
   // The puppet: darker, cooler skin under a flat light, two dark eyes.
-  s.face = skin(kBox.size(), {80, 85, 105}, 2, 1.0, 1.0);
+  s.face = test::lit_skin(kBox.size(), {80, 85, 105}, 2, 1.0, 1.0);
   s.coverage = cv::Mat1f(kBox.size(), 0.f);
   cv::ellipse(s.coverage, {60, 75}, {58, 73}, 0, 0, 360, 1.0, cv::FILLED);
   s.eyes = cv::Mat1b(kBox.size(), uchar(0));
@@ -198,7 +184,7 @@ TEST_CASE("colour match: a dark puppet's sheen under a pale driver stays a tinte
   // clip the sheen to white in every channel; the local transfer rolls it off below white,
   // with the skin's hue, still brighter than the skin around it.
   Scene s = scene();
-  skin(kFrame, {190, 205, 235}, 1, 1.0, 1.0).convertTo(s.frame, CV_8U);
+  test::lit_skin(kFrame, {190, 205, 235}, 1, 1.0, 1.0).convertTo(s.frame, CV_8U);
   cv::Mat1b sheen(kBox.size(), uchar(0));
   cv::ellipse(sheen, {60, 30}, {18, 8}, 0, 0, 360, 255, cv::FILLED);
   sheen &= s.skin;

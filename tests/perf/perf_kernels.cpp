@@ -22,6 +22,7 @@
 #include "math/rof.hpp"
 #include "math/tps.hpp"
 #include "render/colour_match.hpp"
+#include "render/multiband_blend.hpp"
 #include "texture/relight.hpp"
 #include "transfer/deformation_transfer.hpp"
 
@@ -254,30 +255,57 @@ void BM_FaceSearch(benchmark::State& state) {
 }
 BENCHMARK(BM_FaceSearch)->Arg(0)->Arg(1)->Arg(3)->Unit(benchmark::kMillisecond);
 
-// The composite's colour match (src/render/colour_match.hpp) on the driver sample's first
-// frame, a face of 240 x 280 px there: arg 0 gain, 1 rct, 2 local (with the driver's skin
-// map the rim reads).
-void BM_ColourMatch(benchmark::State& state) {
-  io::VideoReader reader(std::string(PERSONA_SAMPLES_DIR) + "/aoc/aoc.mp4");
+// The composite's inputs on the driver sample's first frame, a face of 240 x 280 px there:
+// the frame, the face's box, its coverage and the puppet's face drawn there (the frame's own
+// with a known cast: another skin).
+struct Composite {
   cv::Mat3b frame;
-  reader.read(frame);
-  const cv::Rect box(136, 100, 240, 280);
-  cv::Mat1f coverage(box.size(), 0.f);
-  cv::ellipse(coverage, {120, 140}, {110, 135}, 0, 0, 360, 1.f, cv::FILLED, cv::LINE_AA);
+  cv::Rect box{136, 100, 240, 280};
+  cv::Mat1f coverage;
   cv::Mat3f puppet;
-  frame(box).convertTo(puppet, CV_32F);
-  puppet = puppet.mul(cv::Scalar(0.8, 0.9, 1.25));  // another skin: a known cast
+};
+Composite composite() {
+  Composite c;
+  io::VideoReader reader(std::string(PERSONA_SAMPLES_DIR) + "/aoc/aoc.mp4");
+  reader.read(c.frame);
+  c.coverage = cv::Mat1f(c.box.size(), 0.f);
+  cv::ellipse(c.coverage, {120, 140}, {110, 135}, 0, 0, 360, 1.f, cv::FILLED, cv::LINE_AA);
+  c.frame(c.box).convertTo(c.puppet, CV_32F);
+  c.puppet = c.puppet.mul(cv::Scalar(0.8, 0.9, 1.25));
+  return c;
+}
+
+// The composite's colour match (src/render/colour_match.hpp): arg 0 gain, 1 rct, 2 local
+// (with the driver's skin map the rim reads).
+void BM_ColourMatch(benchmark::State& state) {
+  const Composite c = composite();
   ColourMatchParams params;
   params.mode = static_cast<ColourMode>(state.range(0));
   ColourMatch match(params);
   cv::Mat3f colour;
   for (auto _ : state) {
-    puppet.copyTo(colour);
-    match.apply(frame, box, coverage, colour);
+    c.puppet.copyTo(colour);
+    match.apply(c.frame, c.box, c.coverage, colour);
     benchmark::DoNotOptimize(match.driver_skin().data);
   }
 }
 BENCHMARK(BM_ColourMatch)->Arg(0)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond);
+
+// The composite's blend (src/render/multiband_blend.hpp) of the same face, its coverage
+// feathered, arg: the levels below the finest (0: the alpha blend).
+void BM_MultibandBlend(benchmark::State& state) {
+  const Composite c = composite();
+  cv::Mat1f mask;
+  cv::GaussianBlur(c.coverage, mask, {13, 13}, 3);
+  MultibandBlend blend(static_cast<int>(state.range(0)));
+  cv::Mat3b out;
+  for (auto _ : state) {
+    c.frame(c.box).copyTo(out);
+    blend.apply(c.puppet, mask, out);
+    benchmark::DoNotOptimize(out.data);
+  }
+}
+BENCHMARK(BM_MultibandBlend)->Arg(0)->Arg(2)->Arg(3)->Arg(4)->Unit(benchmark::kMillisecond);
 
 // The relight stage's shading ratio (src/texture/relight.hpp) over the grid: the texture's
 // own light fitted, the deformed mesh's normals (arg 1: a mouth motion; 0: the mean mesh),
