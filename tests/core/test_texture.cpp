@@ -110,6 +110,25 @@ TEST_CASE("texture: with K = all photos the blend is exactly eq. 3", "[texture]"
   CHECK(error < 4 / 256.0 + 1e-3);
 }
 
+TEST_CASE("texture: black and white photos blend to no colour beyond black or white", "[texture]") {
+  // Hard-edged photos out of phase: each level's band comes from other photos, and the
+  // collapsed sum overshoots the edges (as a real collection's nostrils and lashes do).
+  PersonaModel m;
+  m.mean_fiducials = landmarks(0, 7);
+  for (int i = 0; i < 6; ++i) {
+    cv::Mat3b checker(kGrid);
+    for (int y = 0; y < kGrid.height; ++y)
+      for (int x = 0; x < kGrid.width; ++x)
+        checker(y, x) = cv::Vec3b::all(((x + 2 * i) / 5 + (y + i) / 5) % 2 ? 255 : 0);
+    m.photos.push_back(aligned_photo(checker, landmarks(1.5f * i, 7), m.mean_fiducials));
+  }
+  ExpressionTexture tex(m, exact_params(6));
+  double lo = 0, hi = 0;
+  cv::minMaxLoc(tex.synthesize(fiducials49(landmarks(4, 7))).reshape(1), &lo, &hi);
+  CHECK(lo >= 0);
+  CHECK(hi <= 255);
+}
+
 TEST_CASE("texture: the photo with the target expression has the largest fine-level weight",
           "[texture]") {
   const PersonaModel m = collection(10);
