@@ -6,6 +6,7 @@
 #include <cmath>
 #include <condition_variable>
 #include <exception>
+#include <limits>
 #include <mutex>
 #include <optional>
 #include <semaphore>
@@ -61,15 +62,18 @@ class NewestFrame {
   bool closed_ = false;
 };
 
-// The first error of a run: later ones are consequences of it.
+// The first error of a run, by frame: later ones are consequences of it. Frames before the
+// failing one are still processed and written; it and those after it are not.
 class FirstError {
  public:
-  void set(std::exception_ptr e) {
+  void set(std::exception_ptr e, std::int64_t frame) {
     std::lock_guard lock(mutex_);
-    if (!error_) error_ = e;
+    if (!error_ || frame < first_) error_ = e, first_ = frame;
     failed_ = true;
   }
   bool failed() const { return failed_; }
+  /// Whether a frame comes at or after the failing one.
+  bool stops(std::int64_t frame) const { return failed_ && frame >= first_.load(); }
   void rethrow() {
     std::lock_guard lock(mutex_);
     if (error_) std::rethrow_exception(error_);
@@ -78,6 +82,7 @@ class FirstError {
  private:
   std::mutex mutex_;
   std::exception_ptr error_;
+  std::atomic<std::int64_t> first_{std::numeric_limits<std::int64_t>::max()};
   std::atomic<bool> failed_{false};
 };
 
@@ -103,7 +108,7 @@ const RunStats& Pipeline::run(const FrameSource& source, const FrameSink& sink,
   std::vector<std::vector<double>> stage_ms(n_stages + 2);
   std::vector<double> latency_ms, roughness;
   stats_ = RunStats{};
-  FirstError error;         // of a stage or the sink: frames still in flight are not written
+  FirstError error;         // of a stage or the sink: the frames before it are still written
   FirstError source_error;  // of the source: the frames before it still are
   std::atomic<std::int64_t> frames_in{0}, dropped{0};
   std::counting_semaphore<> tokens(settings_.max_in_flight);
@@ -150,12 +155,12 @@ const RunStats& Pipeline::run(const FrameSource& source, const FrameSink& sink,
     if (stage.serial() && tail) add_sequencer();
     auto node = std::make_unique<Node>(
         g, stage.serial() ? flow::serial : flow::unlimited, [&stage, i, &error](RecordPtr r) {
-          if (error.failed()) return r;  // draining after an error: pass frames on untouched
+          if (error.stops(r->index)) return r;  // draining after an error: passed on untouched
           const auto t0 = FrameClock::now();
           try {
             stage.process(*r);
           } catch (...) {
-            error.set(std::current_exception());
+            error.set(std::current_exception(), r->index);
           }
           r->stage_ms[i + 1] = ms_since(t0);
           return r;
@@ -168,7 +173,7 @@ const RunStats& Pipeline::run(const FrameSource& source, const FrameSink& sink,
 
   flow::function_node<RecordPtr, flow::continue_msg> sink_node(
       g, flow::serial, [&](const RecordPtr& r) {
-        if (!error.failed()) {
+        if (!error.stops(r->index)) {
           const auto t0 = FrameClock::now();
           try {
             sink(*r);
@@ -178,7 +183,7 @@ const RunStats& Pipeline::run(const FrameSource& source, const FrameSink& sink,
             for (std::size_t s = 0; s < stage_ms.size(); ++s) stage_ms[s].push_back(r->stage_ms[s]);
             ++stats_.frames_out;
           } catch (...) {
-            error.set(std::current_exception());
+            error.set(std::current_exception(), r->index);
           }
         }
         if (progress) {
@@ -206,7 +211,7 @@ const RunStats& Pipeline::run(const FrameSource& source, const FrameSink& sink,
     try {
       if (!source(r)) return false;
     } catch (...) {
-      source_error.set(std::current_exception());
+      source_error.set(std::current_exception(), r.index);
       return false;
     }
     if (timed_source) r.stage_ms[0] = ms_since(t0);
