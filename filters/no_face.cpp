@@ -2,6 +2,8 @@
 
 #include <cmath>
 
+#include "render/multiband_blend.hpp"
+
 namespace persona {
 
 NoFaceParams NoFaceParams::from_config(const Config& cfg) {
@@ -38,15 +40,8 @@ void HeldFace::show(cv::Mat3b& panel) {
     at_ = {};  // held long enough (or a new frame size): the driver from now on
     return;
   }
-  for (int y = 0; y < at_.height; ++y) {
-    const float* a = coverage_[y];
-    const cv::Vec3f* c = colour_[y];
-    cv::Vec3b* o = panel[at_.y + y] + at_.x;
-    for (int x = 0; x < at_.width; ++x)
-      if (a[x] > 0)
-        for (int k = 0; k < 3; ++k)
-          o[x][k] = cv::saturate_cast<uchar>(a[x] * c[x][k] + (1 - a[x]) * o[x][k]);
-  }
+  cv::Mat3b held = panel(at_);
+  alpha_blend(colour_, coverage_, held);
 }
 
 }  // namespace persona

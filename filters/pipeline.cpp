@@ -66,14 +66,16 @@ class NewestFrame {
 // failing one are still processed and written; it and those after it are not.
 class FirstError {
  public:
-  void set(std::exception_ptr e, std::int64_t frame) {
+  /// `frame`: the frame it came with (the source's error comes with none: it stops nothing
+  /// already pulled).
+  void set(std::exception_ptr e, std::int64_t frame = std::numeric_limits<std::int64_t>::max()) {
     std::lock_guard lock(mutex_);
     if (!error_ || frame < first_) error_ = e, first_ = frame;
     failed_ = true;
   }
   bool failed() const { return failed_; }
   /// Whether a frame comes at or after the failing one.
-  bool stops(std::int64_t frame) const { return failed_ && frame >= first_.load(); }
+  bool stops(std::int64_t frame) const { return frame >= first_.load(); }
   void rethrow() {
     std::lock_guard lock(mutex_);
     if (error_) std::rethrow_exception(error_);
@@ -211,7 +213,7 @@ const RunStats& Pipeline::run(const FrameSource& source, const FrameSink& sink,
     try {
       if (!source(r)) return false;
     } catch (...) {
-      source_error.set(std::current_exception(), r.index);
+      source_error.set(std::current_exception());
       return false;
     }
     if (timed_source) r.stage_ms[0] = ms_since(t0);

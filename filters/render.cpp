@@ -194,14 +194,7 @@ void RenderStage::draw(const FrameRecord& frame, cv::Mat3b& out) {
   const cv::Mat1f cov = raster_.coverage()(r);
   cv::Mat3b dst = out(r);
   if (params_.mode == OutputMode::face) {
-    for (int y = 0; y < r.height; ++y)
-      for (int x = 0; x < r.width; ++x) {
-        const float a = cov(y, x);
-        if (a <= 0) continue;
-        cv::Vec3b& o = dst(y, x);
-        for (int k = 0; k < 3; ++k)
-          o[k] = cv::saturate_cast<uchar>(a * colour(y, x)[k] + (1 - a) * o[k]);
-      }
+    alpha_blend(colour, cov, dst);
     held_.keep(r, colour, cov);
     return;
   }

@@ -33,9 +33,9 @@ struct RealismParams {
 /// inside): the pixels whose colour, both frames blurred by a pixel against compression
 /// noise, differs by changed_level or more, followed up to changed_grow_px further out while
 /// it differs by changed_low (a blend fading the change out ends where the change does),
-/// closed, the component that covers most of the face, its holes filled. Empty when the output left
-/// the face alone, or changed nearly all of the face's surroundings (a face drawn on a background
-/// is no composite).
+/// closed, the component that covers most of the face, its holes filled. Empty when the
+/// output left the face alone, or changed nearly all of the face's surroundings (a face drawn
+/// on a background is no composite).
 cv::Mat1b replaced_region(const cv::Mat3b& driver, const cv::Mat3b& output, const cv::Mat1b& face,
                           const RealismParams& params);
 

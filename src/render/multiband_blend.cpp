@@ -6,8 +6,6 @@
 
 namespace persona {
 
-namespace {
-
 void alpha_blend(const cv::Mat3f& layer, const cv::Mat1f& mask, cv::Mat3b& image) {
   for (int y = 0; y < image.rows; ++y) {
     const float* a = mask[y];
@@ -20,8 +18,6 @@ void alpha_blend(const cv::Mat3f& layer, const cv::Mat1f& mask, cv::Mat3b& image
     }
   }
 }
-
-}  // namespace
 
 void MultibandBlend::apply(const cv::Mat3f& layer, const cv::Mat1f& mask, cv::Mat3b& image) {
   CV_Assert(layer.size() == image.size() && mask.size() == image.size());

@@ -18,6 +18,10 @@
 
 namespace persona {
 
+/// `layer` laid over `image` (same size) with weight `mask` (0-1): layer * a + image * (1 - a),
+/// image left as it is where the mask is 0.
+void alpha_blend(const cv::Mat3f& layer, const cv::Mat1f& mask, cv::Mat3b& image);
+
 class MultibandBlend {
  public:
   /// `levels` bands below the finest; 0 is a plain alpha blend.
