@@ -14,6 +14,7 @@
 
 #include "geometry/pose.hpp"
 #include "texture/lighting.hpp"
+#include "texture/mouth_interior.hpp"
 
 namespace persona {
 
@@ -41,6 +42,9 @@ struct FrameRecord {
   double roughness = std::numeric_limits<double>::quiet_NaN();
   cv::Mat3f texture;     // texture: the puppet's texture for this frame (BGR, 0-255)
   cv::Mat2f texture_uv;  // texture: where `texture` holds each mean-grid point; empty: there
+  // texture (neutral mode): the photos' mouth interior for the deformed lips
+  // (texture/mouth_interior.hpp); empty colour: none
+  MouthPatch mouth_interior;
 };
 
 using RecordPtr = std::shared_ptr<FrameRecord>;

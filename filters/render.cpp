@@ -1,6 +1,7 @@
 #include "filters/render.hpp"
 
 #include <algorithm>
+#include <cassert>
 #include <stdexcept>
 
 #include <opencv2/imgproc.hpp>
@@ -113,10 +114,6 @@ FrameFormat RenderStage::configure(const FrameFormat& input) {
                                         at(base_, mesh_.grid_uv[tri[2]])));
   }
 
-  // The texture buffer: the grid, then two rows of interior colour for interior triangles.
-  texture_.create(base_.rows + 2, base_.cols);
-  const cv::Vec3f& m = params_.mouth_colour;
-  texture_.rowRange(base_.rows, base_.rows + 2).setTo(cv::Vec4f(m[0], m[1], m[2], 0));
   colour_.reset();
   held_.configure(input.fps);
   FrameFormat out = input;
@@ -124,7 +121,30 @@ FrameFormat RenderStage::configure(const FrameFormat& input) {
   return out;
 }
 
-void RenderStage::mark_mouth_interior() {
+void RenderStage::fill_texture(const FrameRecord& frame) {
+  // The grid, then the interior's rows: the photos' mouth interior at its canvas's columns,
+  // or two rows of the interior colour.
+  const MouthPatch& patch = frame.mouth_interior;
+  const bool photos = !patch.colour.empty();
+  interior_ = photos ? patch.canvas : cv::Rect(0, 0, base_.cols, 2);
+  texture_.create(base_.rows + interior_.height, base_.cols);
+  const cv::Vec3f& m = params_.mouth_colour;
+  texture_.rowRange(base_.rows, texture_.rows).setTo(cv::Vec4f(m[0], m[1], m[2], 0));
+  for (int y = 0; y < base_.rows; ++y) {
+    const cv::Vec3f* t = frame.texture[y];
+    cv::Vec4f* padded = texture_[y];
+    for (int x = 0; x < base_.cols; ++x) padded[x] = {t[x][0], t[x][1], t[x][2], 0};
+  }
+  if (!photos) return;
+  assert(patch.colour.size() == interior_.size() && interior_.br().x <= base_.cols);
+  for (int y = 0; y < interior_.height; ++y) {
+    const cv::Vec3f* t = patch.colour[y];
+    cv::Vec4f* padded = texture_[base_.rows + y] + interior_.x;
+    for (int x = 0; x < interior_.width; ++x) padded[x] = {t[x][0], t[x][1], t[x][2], 0};
+  }
+}
+
+void RenderStage::mark_stretched(std::vector<bool>& interior) {
   // Stretch of each mouth triangle, gathered per grid quad and median-filtered along the
   // rows: parting lips stretch a horizontal band of quads (maybe one quad tall), while a
   // lone stretched quad is noise in the deformation.
@@ -142,14 +162,46 @@ void RenderStage::mark_mouth_interior() {
       const float a = stretch_(y, x - 1), b = stretch_(y, x), c = stretch_(y, x + 1);
       stretch_median_(y, x) = std::max(std::min(a, b), std::min(std::max(a, b), c));
     }
-  const float interior_row = static_cast<float>(base_.rows) + 0.5f;
+  for (size_t j = 0; j < mouth_triangles_.size(); ++j)
+    interior[j] = stretch_median_(mouth_quads_[j]) > params_.mouth_stretch;
+}
+
+void RenderStage::mark_mouth_interior(const MouthPatch& patch) {
+  // With the photos' interior, the triangles whose middle the deformation took inside the
+  // lips' inner outline (60-67) it was made for, or within a mesh step of it: the edge then
+  // runs over the lips, which the photos show too, not in a zigzag between teeth and lip.
+  // Without, those stretched open.
+  std::vector<bool> interior(mouth_triangles_.size());
+  if (!patch.colour.empty()) {
+    const std::vector<cv::Point2f> inner(patch.lips.begin() + 12, patch.lips.end());
+    const double reach = params_.mesh_step;
+    for (size_t j = 0; j < mouth_triangles_.size(); ++j) {
+      const cv::Vec3i& tri = triangles_[mouth_triangles_[j]];
+      const cv::Point3f middle = (vertices_[tri[0]] + vertices_[tri[1]] + vertices_[tri[2]]) / 3;
+      interior[j] = cv::pointPolygonTest(inner, puppet_.grid.to_grid(middle), true) > -reach;
+    }
+  } else {
+    mark_stretched(interior);
+  }
+  // Interior texels: the canvas on the grid where each corner went (half a texel inside, so
+  // that bilinear lookups stay in the interior rows), or the interior colour's rows.
+  const float top = static_cast<float>(base_.rows) + 0.5f;
+  const float left = static_cast<float>(interior_.x) + 0.5f;
+  const float right = static_cast<float>(interior_.br().x) - 1.5f;
+  const float bottom = top + static_cast<float>(interior_.height) - 2;
+  const auto interior_uv = [&](const cv::Point3f& p) {
+    const cv::Point2f g = puppet_.grid.to_grid(p);
+    return cv::Point2f(std::clamp(g.x, left, right),
+                       std::clamp(top + g.y - static_cast<float>(interior_.y), top, bottom));
+  };
   for (size_t j = 0; j < mouth_triangles_.size(); ++j) {
-    if (!(stretch_median_(mouth_quads_[j]) > params_.mouth_stretch)) continue;
+    if (!interior[j]) continue;
     // Same corners, texture looked up in the interior rows.
     cv::Vec3i& tri = triangles_[mouth_triangles_[j]];
     for (int k = 0; k < 3; ++k) {
-      vertices_.push_back(vertices_[tri[k]]);
-      uv_.emplace_back(mesh_.grid_uv[tri[k]].x, interior_row);
+      const cv::Point3f corner = vertices_[tri[k]];
+      vertices_.push_back(corner);
+      uv_.push_back(interior_uv(corner));
       tri[k] = static_cast<int>(vertices_.size()) - 1;
     }
   }
@@ -179,12 +231,8 @@ void RenderStage::draw(const FrameRecord& frame, cv::Mat3b& out) {
       uv_[i] = {std::clamp(t[0], 0.f, last.x), std::clamp(t[1], 0.f, last.y)};
     }
   }
-  if (deform && frame.texture_uv.empty()) mark_mouth_interior();
-  for (int y = 0; y < base_.rows; ++y) {
-    const cv::Vec3f* t = frame.texture[y];
-    cv::Vec4f* padded = texture_[y];
-    for (int x = 0; x < base_.cols; ++x) padded[x] = {t[x][0], t[x][1], t[x][2], 0};
-  }
+  fill_texture(frame);
+  if (deform && frame.texture_uv.empty()) mark_mouth_interior(frame.mouth_interior);
   raster_.render(vertices_, triangles_, uv_, texture_, compose(to_driver_, *frame.pose),
                  frame.camera, out.size());
 

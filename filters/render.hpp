@@ -1,15 +1,16 @@
 // render: the textured puppet in the output frame (DESIGN §4.7). The puppet's mesh, deformed
 // by the transfer, is rasterized with the frame's texture under the driver's pose and
 // camera. The mouth interior: with a neutral texture, triangles between the lips that the
-// deformation stretches open are drawn in the interior colour, so an opening mouth never
-// smears lip texture; an expression texture (warped to the target expression) comes with
-// its texture coordinates, and there the stretched triangles show the mouth interior of
-// the photos with that expression.
+// deformation stretches open show the photos' mouth interior that comes with the frame
+// (texture/mouth_interior.hpp; the interior colour for models without it), so an opening
+// mouth never smears lip texture; an expression texture (warped to the target expression)
+// comes with its texture coordinates, and there the stretched triangles show the mouth
+// interior of the photos with that expression.
 // Output modes: `face` — the puppet on a plain background; `composite` — the puppet's face
 // colour-matched to the driver's skin (src/render/colour_match.hpp) and blended in across a
 // feathered mask, band by band (src/render/multiband_blend.hpp), its rim only over the
-// driver's skin; `side-by-side` —
-// driver | composite. Frames without a face follow the no-face policy (filters/no_face.hpp).
+// driver's skin; `side-by-side` — driver | composite. Frames without a face follow the
+// no-face policy (filters/no_face.hpp).
 #pragma once
 
 #include "face/grid_mesh.hpp"
@@ -54,9 +55,13 @@ class RenderStage : public Stage {
  private:
   /// The puppet drawn into `out` (a copy of the driver frame, or the background).
   void draw(const FrameRecord& frame, cv::Mat3b& out);
-  /// Mouth triangles stretched open get interior-coloured copies (vertices_ is this frame's
-  /// mesh; the texture is on the mean grid).
-  void mark_mouth_interior();
+  /// texture_ for the frame: its texture and the interior's rows.
+  void fill_texture(const FrameRecord& frame);
+  /// The mouth's interior triangles get copies textured from the interior's rows (vertices_
+  /// is this frame's mesh; the texture is on the mean grid).
+  void mark_mouth_interior(const MouthPatch& patch);
+  /// Which mouth triangles the deformation stretched open.
+  void mark_stretched(std::vector<bool>& interior);
 
   const PersonaModel& puppet_;
   RenderParams params_;
@@ -70,8 +75,8 @@ class RenderStage : public Stage {
   std::vector<cv::Point3f> vertices_;
   std::vector<cv::Point2f> uv_;
   std::vector<cv::Vec3i> triangles_;
-  cv::Mat4f
-      texture_;  // the frame's texture over the grid (padded BGR), two rows of interior colour
+  cv::Mat4f texture_;  // the frame's texture over the grid (padded BGR), the interior's rows
+  cv::Rect interior_;  // where the interior's rows lie on the grid (columns, rows)
   ColourMatch colour_;
   cv::Mat3f matched_;     // this frame's face, colour-matched
   cv::Mat1b coverage16_;  // the feather's scratch: coverage in 16ths, eroded

@@ -2,10 +2,15 @@
 // eq. 2-3; src/texture/expression_texture.hpp). The target expression is the puppet's mean
 // fiducials moved as the driver's moved from its mean. Serial: the weights are smoothed
 // over time. Frames without the driver's fiducials get no texture and reset the smoothing.
+// In the neutral mode, the mouth interior for the deformed lips comes with it
+// (src/texture/mouth_interior.hpp), for models with frontalized photos.
 #pragma once
+
+#include <optional>
 
 #include "filters/stage.hpp"
 #include "texture/expression_texture.hpp"
+#include "texture/mouth_interior.hpp"
 
 namespace persona {
 
@@ -21,7 +26,12 @@ class TextureStage : public Stage {
   void process(FrameRecord& frame) override;
 
  private:
+  /// The mouth interior for the frame's deformed lips.
+  void add_mouth_interior(FrameRecord& frame);
+
+  const PersonaModel& puppet_;
   ExpressionTexture texture_;
+  std::optional<MouthInterior> interior_;
   std::vector<cv::Point2f> puppet_rest_, driver_mean_;  // the 49 fiducials of each
 };
 

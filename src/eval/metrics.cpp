@@ -39,7 +39,7 @@ ExpressionFeatures expression_features(const std::vector<cv::Point2f>& l) {
   assert(l.size() == kLandmarks);
   const double iod = inter_ocular(l);
   ExpressionFeatures f;
-  f.mouth = (dist(l, 61, 67) + dist(l, 62, 66) + dist(l, 63, 65)) / 3 / iod;
+  f.mouth = inner_lip_gap(l) / iod;
   f.eyes = (dist(l, 37, 41) + dist(l, 38, 40) + dist(l, 43, 47) + dist(l, 44, 46)) / 4 / iod;
   return f;
 }

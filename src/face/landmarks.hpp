@@ -44,4 +44,14 @@ double inter_ocular(const std::vector<Point>& landmarks68) {
   return std::hypot(double(d.x), double(d.y));
 }
 
+/// The inner lips' gap: the mean of 61-67, 62-66 and 63-65, in the landmarks' units.
+template <class Point>
+double inner_lip_gap(const std::vector<Point>& landmarks68) {
+  const auto gap = [&](int a, int b) {
+    const auto d = landmarks68[a] - landmarks68[b];
+    return std::hypot(double(d.x), double(d.y));
+  };
+  return (gap(61, 67) + gap(62, 66) + gap(63, 65)) / 3;
+}
+
 }  // namespace persona

@@ -37,6 +37,14 @@ TextureParams TextureParams::from_config(const Config& cfg) {
   p.region_margin_px = static_cast<int>(cfg.integer("render.mesh_step", 1, 8)) + 1;
   p.light_sigma = cfg.real("texture.light_sigma", 0.0, 10.0);
   p.light_fit = LightFitParams::from_config(cfg);
+  p.interior.photos = static_cast<int>(cfg.integer("texture.interior_photos", 1, 100));
+  p.interior.sigma = cfg.real("texture.interior_sigma", 1e-3, 1.0);
+  p.interior.below_weight = cfg.real("texture.interior_below_weight", 1.0, 100.0);
+  p.interior.smoothing = p.smoothing;
+  p.interior.tps_lambda = p.tps_lambda;
+  // The render draws the interior's triangles within a mesh step of the inner lips, their
+  // corners another step away.
+  p.interior.margin_px = 2 * static_cast<int>(cfg.integer("render.mesh_step", 1, 8)) + 2;
   return p;
 }
 

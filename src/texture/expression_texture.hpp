@@ -23,6 +23,7 @@
 #include "math/tps.hpp"
 #include "model/persona_model.hpp"
 #include "texture/lighting.hpp"
+#include "texture/mouth_interior.hpp"
 #include "texture/pyramid.hpp"
 
 namespace persona {
@@ -53,7 +54,8 @@ struct TextureParams {
   /// expression term of eq. 3, so that photos lit like the driver count more; 0: the
   /// paper's eq. 3.
   double light_sigma = 0;
-  LightFitParams light_fit;  ///< how the photos' lights are fitted
+  LightFitParams light_fit;      ///< how the photos' lights are fitted
+  MouthInteriorParams interior;  ///< the neutral mode's mouth interior
 
   static TextureParams from_config(const Config& cfg);
 };

@@ -13,6 +13,7 @@
 #include "face/landmarks.hpp"
 #include "face/skin_colour.hpp"
 #include "filters/render.hpp"
+#include "filters/texture.hpp"
 #include "geometry/rigid_align.hpp"
 #include "io/model_file.hpp"
 #include "transfer/deformation_transfer.hpp"
@@ -67,6 +68,30 @@ int count_colour(const cv::Mat3b& img, cv::Vec3b c) {
   return cv::countNonZero(hit);
 }
 
+// The mouth on the puppet's mean grid: its inner-lip line and corners.
+struct Mouth {
+  float lip_y, left, right;
+  /// Below the line, between the corners: what a dropping jaw moves.
+  bool below(float u, float v) const { return v > lip_y && u > left && u < right; }
+};
+
+Mouth mouth() {
+  const auto& f = models().puppet.mean_fiducials;
+  return {0.5f * (f[62].y + f[66].y), f[ibug::kMouthRight].x, f[ibug::kMouthLeft].x};
+}
+
+// A frame whose mesh moves by `d` (cm) below the mouth's inner-lip line.
+FrameRecord lower_lip_moved(const cv::Vec3f& d) {
+  FrameRecord f = frame_record(cv::Mat3b(kFrame, cv::Vec3b(20, 20, 20)));
+  const Mouth m = mouth();
+  for (int v = 0; v < f.puppet_displacement.rows; ++v)
+    for (int u = 0; u < f.puppet_displacement.cols; ++u)
+      if (m.below(float(u), float(v))) f.puppet_displacement(v, u) = d;
+  return f;
+}
+
+constexpr float kDropCm = 0.8f;  // the jaw drops (model y is up)
+
 }  // namespace
 
 TEST_CASE("render: parted lips show the mouth interior, closed lips do not",
@@ -79,15 +104,10 @@ TEST_CASE("render: parted lips show the mouth interior, closed lips do not",
   CHECK(count_colour(closed.image, kGreen) == 0);
 
   // The jaw drops: every grid point below the inner-lip line, between the mouth corners,
-  // moves 0.8 cm down (model y is up).
-  const auto& f = p.mean_fiducials;
-  const float lip_y = 0.5f * (f[62].y + f[66].y);
-  const float left = f[ibug::kMouthRight].x, right = f[ibug::kMouthLeft].x;
-  const float drop_cm = 0.8f;
-  FrameRecord open = frame_record(cv::Mat3b(kFrame, cv::Vec3b(20, 20, 20)));
-  for (int v = 0; v < p.grid.height; ++v)
-    for (int u = 0; u < p.grid.width; ++u)
-      if (v > lip_y && u > left && u < right) open.puppet_displacement(v, u) = {0, -drop_cm, 0};
+  // moves 0.8 cm down.
+  const auto [lip_y, left, right] = mouth();
+  const float drop_cm = kDropCm;
+  FrameRecord open = lower_lip_moved({0, -kDropCm, 0});
   stage.process(open);
   // The gap, projected: the band of quads the lip line crosses, between the mesh rows
   // above (still) and below it (dropped), over the mouth's middle 80 % where interior is
@@ -116,6 +136,60 @@ TEST_CASE("render: parted lips show the mouth interior, closed lips do not",
   CHECK(cv::countNonZero(hit) > 0.8 * box.area());
 }
 
+TEST_CASE("render: parted lips show the photos' mouth interior between the lips",
+          "[integration][render]") {
+  // The jaw drops as above; the texture stage (neutral mode) makes the interior for the
+  // deformed lips from the puppet's photos.
+  const PersonaModel& p = models().puppet;
+  FrameRecord open = lower_lip_moved({0, -kDropCm, 0});
+  open.driver_fiducials = fiducials49(models().driver.mean_fiducials);
+  TextureStage texture(p, models().driver, p.mean_fiducials, TextureParams{});
+  texture.configure({kFrame.width, kFrame.height, 30});
+  texture.process(open);
+  REQUIRE(!open.mouth_interior.colour.empty());
+  REQUIRE(open.mouth_interior.lips.size() == 20);
+
+  // Where it is drawn: the interior painted blue, against the deformed inner lips projected.
+  RenderStage stage(p, models().driver, params(OutputMode::face));
+  stage.configure({kFrame.width, kFrame.height, 30});
+  FrameRecord marked = open;
+  marked.image = open.image.clone();
+  marked.mouth_interior.colour = cv::Mat3f(open.mouth_interior.canvas.size(), {255, 0, 0});
+  stage.process(marked);
+  const Pose pose = compose(puppet_to_driver(p, models().driver), *open.pose);
+  std::vector<cv::Point2f> inner;
+  for (int i = 60; i < 68; ++i) {
+    const float u = p.mean_fiducials[i].x, v = p.mean_fiducials[i].y;
+    cv::Point3f q = p.grid.point(u, v, p.mean_depth(cvRound(v), cvRound(u)));
+    if (mouth().below(float(cvRound(u)), float(cvRound(v)))) q.y -= kDropCm;
+    const cv::Point2d x = pose.project(q, open.camera);
+    inner.emplace_back(float(x.x), float(x.y));
+  }
+  const double area = cv::contourArea(inner);
+  cv::Mat1b hit;
+  cv::inRange(marked.image, cv::Scalar(250, 0, 0), cv::Scalar(255, 5, 5), hit);
+  const cv::Rect box = cv::boundingRect(hit), lips = cv::boundingRect(inner);
+  INFO("interior " << box << " (" << cv::countNonZero(hit) << " px), inner lips " << lips << " ("
+                   << area << " px)");
+  CHECK(count_colour(marked.image, kGreen) == 0);  // no flat interior colour
+  // Within the inner lips grown by a mesh step and to the mesh's step (3 grid px each, ~4 px
+  // here), covering most of them.
+  const int step = 2 * RenderParams{}.mesh_step;
+  CHECK((box & (lips + cv::Size(2 * step, 2 * step) - cv::Point(step, step))) == box);
+  CHECK(cv::countNonZero(hit) > 0.6 * area);
+
+  // What is drawn: the photos' interior, not one colour (teeth, tongue, the dark between).
+  stage.process(open);
+  cv::Mat1b gap(kFrame, uchar(0));
+  cv::erode(hit, gap, cv::Mat(), {-1, -1}, 2);
+  cv::Mat gray;
+  cv::cvtColor(open.image, gray, cv::COLOR_BGR2GRAY);
+  cv::Scalar mean, sd;
+  cv::meanStdDev(gray, mean, sd, gap);
+  INFO("interior luma " << mean[0] << " +- " << sd[0]);
+  CHECK(sd[0] > 10);
+}
+
 TEST_CASE("render: lips that move in depth only are not parted", "[integration][render]") {
   // Below the inner-lip line, between the mouth corners, the mesh steps 0.8 cm towards the
   // camera: the triangles across the step are three times their rest area in 3-D, but the
@@ -123,13 +197,7 @@ TEST_CASE("render: lips that move in depth only are not parted", "[integration][
   const PersonaModel& p = models().puppet;
   RenderStage stage(p, models().driver, params(OutputMode::face));
   stage.configure({kFrame.width, kFrame.height, 30});
-  const auto& f = p.mean_fiducials;
-  const float lip_y = 0.5f * (f[62].y + f[66].y);
-  const float left = f[ibug::kMouthRight].x, right = f[ibug::kMouthLeft].x;
-  FrameRecord forward = frame_record(cv::Mat3b(kFrame, cv::Vec3b(20, 20, 20)));
-  for (int v = 0; v < p.grid.height; ++v)
-    for (int u = 0; u < p.grid.width; ++u)
-      if (v > lip_y && u > left && u < right) forward.puppet_displacement(v, u) = {0, 0, 0.8f};
+  FrameRecord forward = lower_lip_moved({0, 0, 0.8f});
   stage.process(forward);
   CHECK(count_colour(forward.image, kGreen) == 0);
 }

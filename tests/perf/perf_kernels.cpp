@@ -23,6 +23,7 @@
 #include "math/tps.hpp"
 #include "render/colour_match.hpp"
 #include "render/multiband_blend.hpp"
+#include "texture/mouth_interior.hpp"
 #include "texture/relight.hpp"
 #include "transfer/deformation_transfer.hpp"
 
@@ -158,6 +159,37 @@ void BM_Relight(benchmark::State& state) {
   for (auto _ : state) benchmark::DoNotOptimize(relight(frontal, visible, m));
 }
 BENCHMARK(BM_Relight)->Unit(benchmark::kMillisecond);
+
+// The neutral mode's mouth interior for an open mouth: Arg photos blended, out of a
+// collection of 60 whose inner lips part by 0-12 grid px.
+void BM_MouthInterior(benchmark::State& state) {
+  const test::TemplateFixture& T = fixture();
+  PersonaModel m;
+  m.grid = T.grid;
+  m.mean_fiducials = T.frontal.landmarks;
+  cv::Mat3b frontal(T.grid.size());
+  cv::randu(frontal, 0, 255);
+  const auto opened = [&](float gap) {
+    std::vector<cv::Point2f> f = T.frontal.landmarks;
+    for (int i : {61, 62, 63}) f[i].y -= gap / 2;
+    for (int i : {65, 66, 67}) f[i].y += gap / 2;
+    return f;
+  };
+  for (int i = 0; i < 60; ++i) {
+    AlignedPhoto p;
+    p.frontal = frontal;
+    p.frontal_visible = cv::Mat1b(T.grid.size(), 255);
+    p.fiducials = opened(0.2f * i);
+    m.photos.push_back(p);
+  }
+  MouthInteriorParams params;
+  params.photos = static_cast<int>(state.range(0));
+  MouthInterior interior(m, params);
+  const std::vector<cv::Point2f> target = opened(8);
+  const std::vector<cv::Point2f> lips(target.begin() + 48, target.end());
+  for (auto _ : state) benchmark::DoNotOptimize(interior.synthesize(lips));
+}
+BENCHMARK(BM_MouthInterior)->Arg(1)->Arg(8)->Unit(benchmark::kMillisecond);
 
 // The pose stage's PnP a frame: the 49 fiducials (1 px of noise) from the last frame's pose.
 // Arg 1: refine_pose(); 0: cv::solvePnP(SOLVEPNP_ITERATIVE), the same minimum.
