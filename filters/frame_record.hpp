@@ -38,6 +38,10 @@ struct FrameRecord {
   // driver_flow: the frame's light (texture/lighting.hpp), if it could be fitted
   std::optional<Illumination> driver_light;
   cv::Mat3f puppet_displacement;  // transfer: displacement of the puppet's mean mesh (cm)
+  // transfer: the inner-lip gap of the driver's fiducials and of the puppet's mean landmarks
+  // moved by the displacement, each in its inter-ocular distance; NaN: no face
+  cv::Vec2d mouth_gaps{std::numeric_limits<double>::quiet_NaN(),
+                       std::numeric_limits<double>::quiet_NaN()};
   // transfer: its roughness over the driver's (transfer/roughness.hpp); NaN: no face
   double roughness = std::numeric_limits<double>::quiet_NaN();
   cv::Mat3f texture;     // texture: the puppet's texture for this frame (BGR, 0-255)

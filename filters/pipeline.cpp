@@ -16,6 +16,8 @@
 #include <oneapi/tbb/global_control.h>
 #include <oneapi/tbb/task_arena.h>
 
+#include "math/least_squares.hpp"
+
 namespace persona {
 namespace {
 
@@ -108,7 +110,7 @@ const RunStats& Pipeline::run(const FrameSource& source, const FrameSink& sink,
   const std::size_t n_stages = stages_.size();
   // Timing slots: source, each stage, sink.
   std::vector<std::vector<double>> stage_ms(n_stages + 2);
-  std::vector<double> latency_ms, roughness;
+  std::vector<double> latency_ms, roughness, driver_gap, puppet_gap;
   stats_ = RunStats{};
   FirstError error;         // of a stage or the sink: the frames before it are still written
   FirstError source_error;  // of the source: the frames before it still are
@@ -182,6 +184,10 @@ const RunStats& Pipeline::run(const FrameSource& source, const FrameSink& sink,
             r->stage_ms[n_stages + 1] = ms_since(t0);
             latency_ms.push_back(ms_since(r->arrival));
             if (!std::isnan(r->roughness)) roughness.push_back(r->roughness);
+            if (!std::isnan(r->mouth_gaps[0])) {
+              driver_gap.push_back(r->mouth_gaps[0]);
+              puppet_gap.push_back(r->mouth_gaps[1]);
+            }
             for (std::size_t s = 0; s < stage_ms.size(); ++s) stage_ms[s].push_back(r->stage_ms[s]);
             ++stats_.frames_out;
           } catch (...) {
@@ -260,6 +266,9 @@ const RunStats& Pipeline::run(const FrameSource& source, const FrameSink& sink,
   stats_.fps = stats_.seconds > 0 ? stats_.frames_out / stats_.seconds : 0;
   stats_.latency_ms = percentiles(latency_ms);
   if (!roughness.empty()) stats_.roughness = percentiles(roughness).p50;
+  // As eval's mouth_gain, whose still threshold (eval.still_std) it keeps.
+  constexpr double kStillGap = 0.002;
+  stats_.mouth_gain = least_squares_slope(driver_gap, puppet_gap, kStillGap);
   if (timed_source) stats_.stages.push_back({settings_.source_name, percentiles(stage_ms[0])});
   for (std::size_t i = 0; i < n_stages; ++i)
     stats_.stages.push_back({stages_[i]->name(), percentiles(stage_ms[i + 1])});

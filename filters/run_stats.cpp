@@ -37,8 +37,10 @@ std::string RunStats::to_json() const {
   nlohmann::ordered_json s = nlohmann::ordered_json::object();
   for (const StageStats& st : stages) s[st.name] = {{"p50", st.ms.p50}, {"p99", st.ms.p99}};
   j["stages"] = s;
-  j["geometry"] = {{"roughness", std::isnan(roughness) ? nlohmann::ordered_json()
-                                                       : nlohmann::ordered_json(roughness)}};
+  const auto number = [](double v) {
+    return std::isnan(v) ? nlohmann::ordered_json() : nlohmann::ordered_json(v);
+  };
+  j["geometry"] = {{"roughness", number(roughness)}, {"mouth_gain", number(mouth_gain)}};
   return j.dump(2) + "\n";
 }
 
@@ -53,8 +55,13 @@ std::string RunStats::summary() const {
                 latency_ms.p50, latency_ms.p95, latency_ms.p99, latency_ms.max);
   out += line;
   if (!std::isnan(roughness)) {
-    std::snprintf(line, sizeof line, "geometry: roughness %.2f (puppet / driver)\n", roughness);
+    std::snprintf(line, sizeof line, "geometry: roughness %.2f (puppet / driver)", roughness);
     out += line;
+    if (!std::isnan(mouth_gain)) {
+      std::snprintf(line, sizeof line, ", mouth gain %.2f", mouth_gain);
+      out += line;
+    }
+    out += "\n";
   }
   for (const StageStats& st : stages) {
     std::snprintf(line, sizeof line, "  %-12s p50 %7.2f ms  p99 %7.2f ms\n", st.name.c_str(),

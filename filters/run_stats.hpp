@@ -32,9 +32,13 @@ struct RunStats {
   // geometry: the median over the frames with a face of the transfer's roughness (its
   // displacement's Laplacian energy over the driver's); NaN: no such frame or no transfer
   double roughness = std::numeric_limits<double>::quiet_NaN();
+  // geometry: the least-squares slope of the deformed puppet's inner-lip opening on the
+  // driver's (inter-ocular distances of each), as eval's expression.mouth_gain on the videos;
+  // NaN: fewer than two frames with a face, or a still driver
+  double mouth_gain = std::numeric_limits<double>::quiet_NaN();
 
   /// {frames_in, frames_out, frames_dropped, fps, latency_ms{p50,p95,p99,max},
-  ///  stages{NAME:{p50,p99}}, geometry{roughness}}
+  ///  stages{NAME:{p50,p99}}, geometry{roughness, mouth_gain}}
   std::string to_json() const;
   /// The end-of-run summary for a terminal, several lines.
   std::string summary() const;

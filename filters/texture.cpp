@@ -3,6 +3,7 @@
 #include <algorithm>
 
 #include "face/landmarks.hpp"
+#include "transfer/moved_landmarks.hpp"
 
 namespace persona {
 namespace {
@@ -31,18 +32,11 @@ FrameFormat TextureStage::configure(const FrameFormat& input) {
 }
 
 void TextureStage::add_mouth_interior(FrameRecord& frame) {
-  // The puppet's mean lips where the deformation took them, on the grid.
-  const CanonicalGrid& grid = puppet_.grid;
-  std::vector<cv::Point2f> lips;
-  for (int i = 48; i < 68; ++i) {
-    const cv::Point2f f = puppet_.mean_fiducials[i];
-    const int u = std::clamp(cvRound(f.x), 0, grid.width - 1);
-    const int v = std::clamp(cvRound(f.y), 0, grid.height - 1);
-    const cv::Vec3f d = frame.puppet_displacement(v, u);
-    lips.emplace_back(f.x + static_cast<float>(d[0] * grid.px_per_cm),
-                      f.y - static_cast<float>(d[1] * grid.px_per_cm));
-  }
-  frame.mouth_interior = interior_->synthesize(lips);
+  // The puppet's mean lips where the deformation took them.
+  const std::vector<cv::Point2f> mean(puppet_.mean_fiducials.begin() + 48,
+                                      puppet_.mean_fiducials.end());
+  frame.mouth_interior =
+      interior_->synthesize(moved_landmarks(mean, frame.puppet_displacement, puppet_.grid));
 }
 
 void TextureStage::process(FrameRecord& frame) {

@@ -2,6 +2,8 @@
 
 #include <limits>
 
+#include "face/landmarks.hpp"
+#include "transfer/moved_landmarks.hpp"
 #include "transfer/roughness.hpp"
 
 namespace persona {
@@ -22,6 +24,7 @@ void TransferStage::process(FrameRecord& frame) {
   if (frame.driver_delta.empty()) {
     frame.puppet_displacement.release();
     frame.roughness = std::numeric_limits<double>::quiet_NaN();
+    frame.mouth_gaps = {frame.roughness, frame.roughness};
     return;
   }
   if (frame.new_track) transfer_.reset();  // its foot searches and ROF warm-start per track
@@ -33,6 +36,15 @@ void TransferStage::process(FrameRecord& frame) {
                                                      puppet_.grid, puppet_.mask, scratch_) /
                                          driver
                                    : std::numeric_limits<double>::quiet_NaN();
+  // The mouth's opening, as eval measures it on the videos, here on the geometry.
+  if (frame.driver_fiducials.size() == kFiducials) {
+    std::vector<cv::Point2f> driver(kLandmarks);
+    for (int k = 0; k < kFiducials; ++k) driver[kFiducialIndices[k]] = frame.driver_fiducials[k];
+    const auto puppet =
+        moved_landmarks(puppet_.mean_fiducials, frame.puppet_displacement, puppet_.grid);
+    frame.mouth_gaps = {inner_lip_gap(driver) / inter_ocular(driver),
+                        inner_lip_gap(puppet) / inter_ocular(puppet)};
+  }
 }
 
 }  // namespace persona

@@ -1,7 +1,8 @@
 // transfer: the driver's deformation moved onto the puppet's mean mesh with the paper's
 // magnitude adjustment and ROF denoising (DESIGN §4.5; src/transfer/). Serial: the ROF
 // solve is warm-started from the previous frame. Each frame's roughness (the puppet's
-// displacement's over the driver's field) goes with it, for the run's statistics.
+// displacement's over the driver's field) and mouth gaps (the driver's and the deformed
+// puppet's inner-lip opening) go with it, for the run's statistics.
 #pragma once
 
 #include "filters/stage.hpp"
@@ -28,7 +29,7 @@ class TransferStage : public Stage {
 
  private:
   DeformationTransfer transfer_;
-  const PersonaModel &driver_, &puppet_;  // their mean shapes, for the roughness
+  const PersonaModel &driver_, &puppet_;  // their mean shapes, for the run's figures
   cv::Mat3f scratch_;                     // the roughness's decomposed fields
 };
 

@@ -9,6 +9,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "face/landmarks.hpp"
+#include "math/least_squares.hpp"
 
 namespace persona::eval {
 namespace {
@@ -62,7 +63,7 @@ Correlation correlate(const std::vector<double>& driver, const std::vector<doubl
   if (c.driver_still) return c;
   const double noise = series_noise(driver);
   c.ceiling = std::max(0.0, 1 - noise * noise / (sd * sd));
-  c.gain = cov / (sd * sd);  // a frozen output's gain is its (near-zero) slope
+  c.gain = least_squares_slope(driver, output);  // a frozen output's: its (near-zero) slope
   if (c.output_still) return c;
   c.r = std::clamp(cov / (sd * so), -1.0, 1.0);
   return c;

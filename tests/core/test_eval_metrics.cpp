@@ -12,6 +12,7 @@
 #include "eval/metrics.hpp"
 #include "eval/plot.hpp"
 #include "eval/requirements.hpp"
+#include "math/least_squares.hpp"
 #include "synthetic_face.hpp"
 
 using namespace persona;
@@ -217,4 +218,12 @@ TEST_CASE("eval baseline 1: the average texture follows the target's fiducials",
                  cv::BORDER_REPLICATE);
   CHECK(eval::psnr(
             eval::fidelity(eval::baseline_texture(avg, mean, moved, 10), shifted, inner).mse) > 40);
+}
+
+TEST_CASE("least-squares slope: exact on a line, none for a still x", "[eval]") {
+  const std::vector<double> x = {0, 1, 2, 3, 4}, y = {1, 1.5, 2, 2.5, 3};
+  CHECK(least_squares_slope(x, y) == Approx(0.5).epsilon(1e-12));
+  CHECK(std::isnan(least_squares_slope({1, 1, 1}, {0, 1, 2})));
+  CHECK(std::isnan(least_squares_slope(x, y, 2)));  // x's standard deviation is 1.41
+  CHECK(std::isnan(least_squares_slope({1}, {2})));
 }

@@ -7,6 +7,7 @@
 #include "flow/driver_flow.hpp"
 #include "synthetic_face.hpp"
 #include "transfer/deformation_transfer.hpp"
+#include "transfer/moved_landmarks.hpp"
 #include "transfer/roughness.hpp"
 
 using namespace persona;
@@ -310,4 +311,20 @@ TEST_CASE("roughness: sliding along a carved surface changes no shape, another's
   CHECK(laplacian_energy(slide, mask, 2) == Approx(slid).margin(1e-9));  // no height to count
   // The crease's height off the surface is 0.05 cm on every other row: |Laplacian| 0.1.
   CHECK(shape_roughness(creased, depth, g, mask, scratch) == Approx(0.01).epsilon(1e-3));
+}
+
+TEST_CASE("moved landmarks: where the displacement takes the mean's", "[transfer]") {
+  const CanonicalGrid g;
+  // The rows below 150 move 0.5 cm down and 0.25 cm towards the image's right (model x).
+  cv::Mat3f d(g.size(), cv::Vec3f(0, 0, 0));
+  d.rowRange(150, g.height).setTo(cv::Vec3f(0.25f, -0.5f, 3));
+  const std::vector<cv::Point2f> points = {{97, 120}, {97.4f, 150.2f}, {-5, 300}};
+  const auto moved = moved_landmarks(points, d, g);
+  CHECK(moved[0] == points[0]);
+  const float dx = 0.25f * float(g.px_per_cm), dy = 0.5f * float(g.px_per_cm);
+  CHECK(moved[1].x == Approx(97.4 + dx));
+  CHECK(moved[1].y == Approx(150.2 + dy));
+  // Outside the grid: its nearest pixel's displacement.
+  CHECK(moved[2].x == Approx(-5 + dx));
+  CHECK(moved[2].y == Approx(300 + dy));
 }

@@ -269,7 +269,8 @@ TEST_CASE("tools/eval-suite: a folder of drivers in one table, each model built 
   for (std::string line; std::getline(tsv, line);) rows.push_back(line);
   REQUIRE(rows.size() == 3);
   CHECK_THAT(rows[0], Contains("expression.mouth_gain") && Contains("coverage.ghost") &&
-                          Contains("realism.seam") && Contains("fps") && Contains("p99_ms"));
+                          Contains("realism.seam") && Contains("geometry.mouth_gain") &&
+                          Contains("fps") && Contains("p99_ms"));
   for (const std::string name : {"a", "b"}) {
     const auto row = std::find_if(rows.begin(), rows.end(), [&](const std::string& l) {
       return l.rfind(name + "\t", 0) == 0;

@@ -75,6 +75,10 @@ TEST_CASE("run --mode side-by-side: the README demo, every frame and the audio k
   REQUIRE(stats["geometry"]["roughness"].is_number());
   CHECK(stats["geometry"]["roughness"] > 0.01);
   CHECK(stats["geometry"]["roughness"] < 10);
+  // The deformed puppet's mouth opens as far as the driver's (issue 16's band: 0.8-1.25).
+  REQUIRE(stats["geometry"]["mouth_gain"].is_number());
+  CHECK(stats["geometry"]["mouth_gain"] >= 0.8);
+  CHECK(stats["geometry"]["mouth_gain"] <= 1.25);
   const std::string probe =
       output_of("ffprobe -v error -show_entries stream=codec_type,width,height -of csv=p=0 " +
                 dir / "demo.mp4");

@@ -2,6 +2,7 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <cmath>
 #include <condition_variable>
 #include <mutex>
 #include <stdexcept>
@@ -312,4 +313,44 @@ TEST_CASE("percentiles are nearest-rank", "[pipeline]") {
   REQUIRE(p.p99 == 99);
   REQUIRE(p.max == 100);
   REQUIRE(percentiles({}).max == 0);
+}
+
+namespace {
+
+// A transfer whose puppet opens its mouth `gain` times as far as the driver: frame i's driver
+// gap is 0.01 i (inter-ocular), i its pts; every fourth frame has no face.
+class MouthStage final : public Stage {
+ public:
+  explicit MouthStage(double gain) : gain_(gain) {}
+  std::string name() const override { return "mouth"; }
+  bool serial() const override { return false; }
+  FrameFormat configure(const FrameFormat& in) override { return in; }
+  void process(FrameRecord& f) override {
+    const double driver = 0.01 * static_cast<double>(f.pts);
+    if (f.pts % 4 != 3) f.mouth_gaps = {driver, 0.02 + gain_ * driver};
+  }
+
+ private:
+  double gain_;
+};
+
+}  // namespace
+
+TEST_CASE("geometry.mouth_gain is the puppet's opening over the driver's", "[pipeline]") {
+  for (const double gain : {0.5, 1.0}) {
+    Pipeline p(stages_of(std::make_unique<MouthStage>(gain)),
+               {SourcePolicy::file, 4, "decode", "encode"});
+    p.configure({64, 48, 25});
+    const RunStats& s = p.run(
+        counting_source(40), [](const FrameRecord&) {}, [] { return false; });
+    REQUIRE(s.frames_out == 40);
+    CHECK(s.mouth_gain == Approx(gain).epsilon(1e-9));
+  }
+  // No transfer: no figure.
+  Pipeline p(stages_of(std::make_unique<Passthrough>()),
+             {SourcePolicy::file, 4, "decode", "encode"});
+  p.configure({64, 48, 25});
+  CHECK(std::isnan(p.run(
+                        counting_source(10), [](const FrameRecord&) {}, [] { return false; })
+                       .mouth_gain));
 }

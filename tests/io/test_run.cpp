@@ -65,6 +65,7 @@ void check_transcode(const std::string& input, double frame_s) {
   REQUIRE(j["stages"].contains("passthrough"));
   REQUIRE(j["stages"]["encode"]["p99"] > 0);
   REQUIRE(j["geometry"]["roughness"].is_null());  // no transfer in passthrough
+  REQUIRE(j["geometry"]["mouth_gain"].is_null());
   // Nothing but the output and the stats is left in the folder (no temporary file).
   REQUIRE(std::distance(std::filesystem::directory_iterator(dir.path),
                         std::filesystem::directory_iterator()) == 2);
